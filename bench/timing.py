@@ -1,0 +1,46 @@
+"""Timing helpers for the benchmark scripts: medians and p99 of repeated calls, as a table."""
+
+import gc
+import platform
+import time
+from collections.abc import Callable
+
+import numpy as np
+
+
+def time_call_us(fn: Callable[[], object], repeats: int = 20000, warmup: int = 500) -> np.ndarray:
+    """Per-call wall time in µs of `fn()`, with gc disabled during the run."""
+    for _ in range(warmup):
+        fn()
+    samples = np.empty(repeats)
+    gc.disable()
+    try:
+        clock = time.perf_counter_ns
+        for i in range(repeats):
+            start = clock()
+            fn()
+            samples[i] = clock() - start
+    finally:
+        gc.enable()
+    return samples / 1000.0
+
+
+def machine_line() -> str:
+    import os
+
+    return (
+        f"machine: {platform.node()} {platform.machine()}, {os.cpu_count()} cores, "
+        f"Python {platform.python_version()}"
+    )
+
+
+def print_table(title: str, rows: list[tuple[str, np.ndarray]]) -> None:
+    """One row per measurement: median, p99 and max in µs."""
+    print(f"\n{title}\n{machine_line()}")
+    width = max(len(name) for name, _ in rows) + 2
+    print(f"{'':<{width}}{'median µs':>11}{'p99 µs':>10}{'max µs':>10}{'n':>8}")
+    for name, samples in rows:
+        print(
+            f"{name:<{width}}{np.median(samples):>11.2f}{np.percentile(samples, 99):>10.2f}"
+            f"{samples.max():>10.1f}{len(samples):>8}"
+        )

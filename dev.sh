@@ -1,0 +1,44 @@
+#!/usr/bin/env bash
+# One entry point for a fresh machine: creates .venv, installs the project, then runs a job.
+#   ./dev.sh run [ARGS...]   the main job (`hil ARGS...`, default: the motor catalog tools)
+#   ./dev.sh test [PYTEST ARGS...]   lint (ruff), type-check (mypy) and the test suite (pytest)
+#   ./dev.sh bench           the benchmarks, printed as tables
+set -euo pipefail
+cd "$(dirname "$0")"
+VENV=.venv
+stamp="$VENV/.installed-$(sha1sum pyproject.toml | cut -c1-12)"
+if [ ! -x "$VENV/bin/python" ]; then
+    python3 -m venv "$VENV"
+fi
+if [ ! -f "$stamp" ]; then
+    "$VENV/bin/python" -m pip install --quiet --upgrade pip
+    "$VENV/bin/python" -m pip install --quiet -e '.[dev]'
+    rm -f "$VENV"/.installed-*
+    touch "$stamp"
+fi
+export MPLBACKEND=Agg
+job="${1:-run}"
+shift || true
+case "$job" in
+    run)
+        if [ "$#" -eq 0 ]; then
+            set -- motors show AK80-9
+        fi
+        exec "$VENV/bin/hil" "$@"
+        ;;
+    test)
+        "$VENV/bin/ruff" check .
+        "$VENV/bin/ruff" format --check .
+        "$VENV/bin/mypy"
+        exec "$VENV/bin/pytest" "$@"
+        ;;
+    bench)
+        for script in bench/bench_*.py; do
+            "$VENV/bin/python" "$script"
+        done
+        ;;
+    *)
+        echo "usage: ./dev.sh run|test|bench [ARGS...]" >&2
+        exit 2
+        ;;
+esac

@@ -1,0 +1,1 @@
+"""Processes and wiring of the HIL stack: buses, rig, controller node, telemetry, CLI."""

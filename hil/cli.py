@@ -1,0 +1,33 @@
+"""The `hil` command. Library errors (HilError) become a one-line message and exit code 1."""
+
+import click
+
+from hil.motors_cli import motors
+from motor_models.errors import HilError
+
+
+@click.group(context_settings={"help_option_names": ["-h", "--help"]})
+@click.version_option(package_name="qp-hil")
+def cli() -> None:
+    """Hardware-in-the-loop stack for QP-controlled legged robots."""
+
+
+cli.add_command(motors)
+
+
+def main() -> None:
+    """Console-script entry point."""
+    try:
+        cli(standalone_mode=False)
+    except click.exceptions.Abort:
+        click.echo("aborted", err=True)
+        raise SystemExit(130) from None
+    except click.ClickException as exc:
+        exc.show()
+        raise SystemExit(exc.exit_code) from None
+    except HilError as exc:
+        click.echo(f"error: {exc}", err=True)
+        raise SystemExit(1) from None
+
+
+__all__ = ["cli", "main"]

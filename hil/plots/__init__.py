@@ -1,0 +1,1 @@
+"""PNG plots (matplotlib, Agg backend: no screen needed)."""

@@ -1,0 +1,1 @@
+"""Wire protocols of real motor drivers as pure encode/decode functions (no I/O)."""

@@ -1,0 +1,76 @@
+"""The schema of one motor: envelope, thermal model, gearbox and wire protocol.
+
+Catalog entries and calibration files are both `MotorSpec` documents; a calibration only adds
+`calibration` metadata and replaces the envelope with the measured one.
+"""
+
+from pathlib import Path
+from typing import Annotated, Literal
+
+from pydantic import BaseModel, ConfigDict, Field
+
+from motor_models.config_io import load_model
+from motor_models.envelope import EnvelopeParams
+from motor_models.thermal import ThermalParams
+
+
+class _Strict(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+class MitProtocol(_Strict):
+    """MIT mode (Katz firmware; CubeMars/T-Motor AK series). Ranges are symmetric except kp/kd.
+
+    Encodings: position 16 bit over ±position_max_rad, velocity 12 bit over ±velocity_max_rad_s,
+    kp 12 bit over [0, kp_max], kd 12 bit over [0, kd_max], torque 12 bit over ±torque_max_nm.
+    """
+
+    kind: Literal["mit"] = "mit"
+    position_max_rad: float = Field(12.5, gt=0)
+    velocity_max_rad_s: float = Field(gt=0)
+    torque_max_nm: float = Field(gt=0)
+    kp_max_nm_per_rad: float = Field(500.0, gt=0)
+    kd_max_nm_s_per_rad: float = Field(5.0, gt=0)
+    reply_format: Literal["katz6", "cubemars8"] = "cubemars8"
+    command_timeout_ms: float = Field(25.0, gt=0)
+
+
+class OdriveProtocol(_Strict):
+    """ODrive CANSimple: little-endian float32 payloads in motor turns (gear ratio applies)."""
+
+    kind: Literal["odrive"] = "odrive"
+    command_timeout_ms: float = Field(25.0, gt=0, description="watchdog; 0 in ODrive disables")
+    heartbeat_period_ms: float = Field(100.0, gt=0)
+    encoder_period_ms: float = Field(10.0, gt=0)
+
+
+class Calibration(_Strict):
+    """Where a calibrated envelope came from."""
+
+    unit_serial: str
+    date: str
+    method: str
+    fit_rms_error_nm: float = Field(ge=0)
+
+
+class MotorSpec(_Strict):
+    """One actuator (motor + gearbox + driver) as the rest of the project sees it."""
+
+    name: str = Field(min_length=1)
+    description: str = ""
+    sources: list[str] = Field(min_length=1, description="datasheets or papers behind the numbers")
+    gear_ratio: float = Field(gt=0)
+    rotor_inertia_kg_m2: float = Field(0.0, ge=0, description="motor side; reflected = gr² × this")
+    envelope: EnvelopeParams
+    thermal: ThermalParams | None = None
+    protocol: Annotated[MitProtocol | OdriveProtocol, Field(discriminator="kind")]
+    calibration: Calibration | None = None
+
+    @property
+    def reflected_inertia_kg_m2(self) -> float:
+        return self.gear_ratio**2 * self.rotor_inertia_kg_m2
+
+
+def load_motor_spec(path: Path) -> MotorSpec:
+    """Load a calibration or single-motor file."""
+    return load_model(MotorSpec, path)

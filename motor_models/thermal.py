@@ -1,0 +1,84 @@
+"""First-order winding thermal model with I²R heating, and the derating it imposes.
+
+    i = tau / k_t                         (k_t at the joint: N·m per phase ampere, gear included)
+    P = i² R                              (copper loss, W)
+    T_ss = T_ambient + P R_th             (steady state, K/W thermal resistance)
+    dT/dt = (T_ss - T) / tau_th           (thermal time constant)
+
+Integrated exactly for a torque held over dt (zero-order hold):
+    T(t + dt) = T_ss + (T(t) - T_ss) exp(-dt / tau_th)
+
+Derating: the current limit falls linearly from full at `derating_start_c` to zero at
+`max_temperature_c`, where the drivers raise an over-temperature fault.
+"""
+
+from collections.abc import Sequence
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+from pydantic import BaseModel, ConfigDict, Field, model_validator
+
+FloatArray = NDArray[np.float64]
+
+
+class ThermalParams(BaseModel):
+    """Thermal parameters of one motor, referred to the joint."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+    winding_resistance_ohm: float = Field(gt=0)
+    torque_constant_nm_per_a: float = Field(gt=0, description="joint-side torque per ampere")
+    thermal_resistance_k_per_w: float = Field(gt=0, description="winding to ambient")
+    thermal_time_constant_s: float = Field(gt=0)
+    ambient_temperature_c: float = 25.0
+    derating_start_c: float = 90.0
+    max_temperature_c: float = 120.0
+
+    @model_validator(mode="after")
+    def _ordered_temperatures(self) -> "ThermalParams":
+        if not self.ambient_temperature_c < self.derating_start_c < self.max_temperature_c:
+            raise ValueError(
+                "temperatures must satisfy ambient_temperature_c < derating_start_c < "
+                f"max_temperature_c (got {self.ambient_temperature_c}, {self.derating_start_c}, "
+                f"{self.max_temperature_c})"
+            )
+        return self
+
+    def steady_state_torque_nm(self, temperature_c: float) -> float:
+        """The torque that holds the winding at `temperature_c` forever: sqrt(ΔT/(R R_th))·k_t."""
+        rise_k = temperature_c - self.ambient_temperature_c
+        power_w = rise_k / self.thermal_resistance_k_per_w
+        return float(np.sqrt(power_w / self.winding_resistance_ohm) * self.torque_constant_nm_per_a)
+
+
+def derating(params: Sequence[ThermalParams], temperature_c: ArrayLike) -> FloatArray:
+    """Fraction of the current limit available at each joint's winding temperature, in [0, 1]."""
+    start = np.array([p.derating_start_c for p in params])
+    stop = np.array([p.max_temperature_c for p in params])
+    temp = np.asarray(temperature_c, dtype=np.float64)
+    fraction: FloatArray = np.clip((stop - temp) / (stop - start), 0.0, 1.0)
+    return fraction
+
+
+class ThermalModel:
+    """Winding temperatures of n motors, advanced with the torques they deliver."""
+
+    def __init__(self, params: Sequence[ThermalParams]) -> None:
+        self.params = tuple(params)
+        self._r_ohm = np.array([p.winding_resistance_ohm for p in params])
+        self._kt = np.array([p.torque_constant_nm_per_a for p in params])
+        self._r_th = np.array([p.thermal_resistance_k_per_w for p in params])
+        self._tau_th_s = np.array([p.thermal_time_constant_s for p in params])
+        self._ambient_c = np.array([p.ambient_temperature_c for p in params])
+        self.temperature_c = self._ambient_c.copy()
+
+    def step(self, tau_nm: ArrayLike, dt_s: float) -> FloatArray:
+        """Advance by dt with the torques held constant; returns the new temperatures (°C)."""
+        current_a = np.asarray(tau_nm, dtype=np.float64) / self._kt
+        steady_c = self._ambient_c + current_a**2 * self._r_ohm * self._r_th
+        decay = np.exp(-dt_s / self._tau_th_s)
+        self.temperature_c = steady_c + (self.temperature_c - steady_c) * decay
+        return self.temperature_c
+
+    def derating(self) -> FloatArray:
+        return derating(self.params, self.temperature_c)
