@@ -34,7 +34,7 @@ case "$job" in
         ;;
     bench)
         for script in bench/bench_*.py; do
-            "$VENV/bin/python" "$script"
+            "$VENV/bin/python" -m "bench.$(basename "$script" .py)"
         done
         ;;
     *)

@@ -1,22 +1,16 @@
 """µs per encode, per decode and per emulated-driver step for each protocol (median, p99).
 
-Run: ./dev.sh bench   (or .venv/bin/python bench/bench_motor_models.py)
+Run: ./dev.sh bench   (or .venv/bin/python -m bench.bench_motor_models)
 """
 
-import sys
-from pathlib import Path
-
-sys.path.insert(0, str(Path(__file__).parent))
-
-from timing import print_table, time_call_us  # noqa: E402
-
-from motor_models.catalog import default_catalog  # noqa: E402
-from motor_models.firmware import JointMeasurement, make_firmware  # noqa: E402
-from motor_models.frames import CanFrame  # noqa: E402
-from motor_models.protocols import odrive  # noqa: E402
-from motor_models.protocols.mit import MitCodec, MitCommand, MitSpecial  # noqa: E402
-from motor_models.protocols.odrive import Cmd  # noqa: E402
-from motor_models.spec import MitProtocol  # noqa: E402
+from bench.timing import print_table, time_call_us
+from motor_models.catalog import default_catalog
+from motor_models.firmware import JointMeasurement, make_firmware
+from motor_models.frames import CanFrame
+from motor_models.protocols import odrive
+from motor_models.protocols.mit import MitCodec, MitCommand, MitSpecial
+from motor_models.protocols.odrive import Cmd
+from motor_models.spec import MitProtocol
 
 
 def main() -> None:
