@@ -1,0 +1,10 @@
+# The five-link planar walker (RABBIT). Parameters: see rabbit.xml.
+name: rabbit
+parameter_set: FROST five_link_walker / SimRabbit (Westervelt et al. 2007)
+model: rabbit.xml
+actuated_joints: [left_hip, left_knee, right_hip, right_knee]
+contact_points: [left_foot, right_foot]
+contact_geoms:
+  left_foot: [left_foot]
+  right_foot: [right_foot]
+imu_frame: imu

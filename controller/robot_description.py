@@ -1,0 +1,78 @@
+"""A robot description file: which model file to read and what in it the stack needs.
+
+    name: rabbit
+    model: rabbit.xml                 # MJCF or URDF, path relative to this file
+    add_free_flyer: false             # true for a URDF whose base is free (3D robots)
+    actuated_joints: [left_hip, ...]  # in the order torques are given
+    contact_points: [left_foot, ...]  # frames: a MuJoCo site or body, a Pinocchio frame
+    contact_geoms: {left_foot: [left_foot]}   # optional: geoms whose contacts count
+    imu_frame: imu                    # where the IMU sits (site or body)
+
+Validated once at load; unknown keys and a missing model file are errors.
+"""
+
+import sysconfig
+from pathlib import Path
+
+from pydantic import BaseModel, ConfigDict, Field, model_validator
+
+from motor_models.config_io import read_yaml, validate
+from motor_models.errors import ConfigError
+
+
+class RobotDescription(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+    name: str = Field(min_length=1)
+    parameter_set: str = ""
+    model: Path
+    add_free_flyer: bool = False
+    actuated_joints: list[str] = Field(min_length=1)
+    contact_points: list[str] = Field(min_length=1)
+    contact_geoms: dict[str, list[str]] = Field(default_factory=dict)
+    imu_frame: str
+
+    @model_validator(mode="after")
+    def _consistent(self) -> "RobotDescription":
+        if len(set(self.actuated_joints)) != len(self.actuated_joints):
+            raise ValueError("actuated_joints lists a joint twice")
+        unknown = set(self.contact_geoms) - set(self.contact_points)
+        if unknown:
+            raise ValueError(f"contact_geoms names unknown contact points {sorted(unknown)}")
+        return self
+
+    @property
+    def model_format(self) -> str:
+        return "urdf" if self.model.suffix.lower() == ".urdf" else "mjcf"
+
+
+EXAMPLE_ROBOT_DATA = "example-robot-data:"
+"""Prefix of model paths inside the example-robot-data wheel (its robots/ folder)."""
+
+
+def example_robot_data_root() -> Path:
+    """Where the example-robot-data wheel puts its robots (cmeel prefix in site-packages)."""
+    root = Path(sysconfig.get_paths()["purelib"]) / "cmeel.prefix/share/example-robot-data/robots"
+    if not root.is_dir():
+        raise ConfigError(f"example-robot-data is not installed (no {root})")
+    return root
+
+
+def resolve_model_path(model: str, relative_to: Path) -> Path:
+    """A model path: `example-robot-data:<path in robots/>`, absolute, or relative to a file."""
+    if model.startswith(EXAMPLE_ROBOT_DATA):
+        return example_robot_data_root() / model.removeprefix(EXAMPLE_ROBOT_DATA)
+    path = Path(model)
+    return path if path.is_absolute() else relative_to / path
+
+
+def load_robot_description(path: Path) -> RobotDescription:
+    """Load a description; its model path is resolved relative to the description file."""
+    data = read_yaml(path)
+    if isinstance(data, dict) and isinstance(data.get("model"), str):
+        data["model"] = str(resolve_model_path(data["model"], path.parent))
+    description = validate(RobotDescription, data, str(path))
+    model = description.model
+    if not model.is_file():
+        raise ConfigError(f"{path}: model: model file {model} does not exist")
+    return description.model_copy(update={"model": model.resolve()})

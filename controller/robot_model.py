@@ -1,0 +1,149 @@
+"""The controller's rigid-body model (Pinocchio), read from the same file MuJoCo reads.
+
+One `compute(q, v)` per tick gives everything the controllers use, from one pass:
+
+    M(q) v̇ + h(q, v) = B τ + Σ J_cᵀ F_c        h = C(q, v) v + g(q)
+
+and, for each tracked frame (contact points and the IMU frame): position, rotation, the
+translational and rotational Jacobians (LOCAL_WORLD_ALIGNED) and their drift terms J̇v (the
+classical acceleration at v̇ = 0); plus the centre of mass, its Jacobian and drift.
+
+Coordinates are Pinocchio's (free-flyer velocity in the base frame); `hil.state_map` converts
+from MuJoCo's explicitly.
+"""
+
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+from numpy.typing import NDArray
+
+from controller.robot_description import RobotDescription
+from motor_models.errors import ConfigError
+
+FloatArray = NDArray[np.float64]
+_WORLD_ALIGNED = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+
+
+@dataclass(frozen=True, slots=True)
+class FrameTerms:
+    position: FloatArray
+    """Position in world (3,)."""
+    rotation: FloatArray
+    """Orientation in world (3, 3)."""
+    linear_jacobian: FloatArray
+    """d(position)/dt = J v, (3, nv)."""
+    angular_jacobian: FloatArray
+    """World angular velocity = J v, (3, nv)."""
+    linear_drift: FloatArray
+    """J̇ v of the position (3,)."""
+    angular_drift: FloatArray
+    """J̇ v of the angular velocity (3,)."""
+
+
+@dataclass(frozen=True, slots=True)
+class ModelTerms:
+    q: FloatArray
+    v: FloatArray
+    mass_matrix: FloatArray
+    """M(q), symmetric (nv, nv)."""
+    bias: FloatArray
+    """h(q, v) = C v + g, (nv,)."""
+    actuation: FloatArray
+    """B, (nv, nu): generalized force of each actuator's unit torque."""
+    frames: dict[str, FrameTerms]
+    com_position: FloatArray
+    com_jacobian: FloatArray
+    com_drift: FloatArray
+
+
+def build_pinocchio_model(description: RobotDescription) -> pin.Model:
+    """MJCF through Pinocchio's MJCF reader; URDF with a free-flyer root when asked."""
+    path = str(description.model)
+    try:
+        if description.model_format == "urdf":
+            if description.add_free_flyer:
+                return pin.buildModelFromUrdf(path, pin.JointModelFreeFlyer())
+            return pin.buildModelFromUrdf(path)
+        return pin.buildModelFromMJCF(path)
+    except (RuntimeError, ValueError) as exc:
+        raise ConfigError(f"{path}: Pinocchio cannot read the model: {exc}") from exc
+
+
+class RobotModel:
+    """Per-tick dynamics and kinematics of one robot."""
+
+    def __init__(self, description: RobotDescription) -> None:
+        self.description = description
+        self.model = build_pinocchio_model(description)
+        self.data = self.model.createData()
+        self.nq, self.nv = self.model.nq, self.model.nv
+        self.actuated_v_index = np.array(
+            [self._joint_v_index(name) for name in description.actuated_joints]
+        )
+        self.actuated_q_index = np.array(
+            [self.model.joints[self.model.getJointId(n)].idx_q for n in description.actuated_joints]
+        )
+        self.actuation = np.zeros((self.nv, len(description.actuated_joints)))
+        self.actuation[self.actuated_v_index, np.arange(len(description.actuated_joints))] = 1.0
+        tracked = [*description.contact_points, description.imu_frame]
+        self.frame_ids = {name: self._frame_id(name) for name in dict.fromkeys(tracked)}
+        self.total_mass_kg = float(pin.computeTotalMass(self.model))
+        self._zero_v = np.zeros(self.nv)
+
+    @property
+    def nu(self) -> int:
+        return self.actuation.shape[1]
+
+    def _joint_v_index(self, name: str) -> int:
+        if not self.model.existJointName(name):
+            raise ConfigError(
+                f"{self.description.model}: no joint {name!r} "
+                f"(joints: {', '.join(list(self.model.names)[1:])})"
+            )
+        joint = self.model.joints[self.model.getJointId(name)]
+        if joint.nv != 1:
+            raise ConfigError(f"actuated joint {name!r} has {joint.nv} DoF; expected 1")
+        return int(joint.idx_v)
+
+    def _frame_id(self, name: str) -> int:
+        if not self.model.existFrame(name):
+            raise ConfigError(f"{self.description.model}: no frame {name!r} for Pinocchio")
+        return int(self.model.getFrameId(name))
+
+    def neutral(self) -> FloatArray:
+        return np.asarray(pin.neutral(self.model), dtype=np.float64)
+
+    def compute(self, q: FloatArray, v: FloatArray) -> ModelTerms:
+        """All per-tick terms at (q, v)."""
+        model, data = self.model, self.data
+        pin.computeAllTerms(model, data, q, v)
+        pin.centerOfMass(model, data, q, v, self._zero_v)  # 2nd-order kinematics with v̇ = 0
+        pin.updateFramePlacements(model, data)
+        mass_matrix = np.triu(data.M) + np.triu(data.M, 1).T
+        frames = {name: self._frame_terms(fid) for name, fid in self.frame_ids.items()}
+        return ModelTerms(
+            q=q.copy(),
+            v=v.copy(),
+            mass_matrix=mass_matrix,
+            bias=data.nle.copy(),
+            actuation=self.actuation,
+            frames=frames,
+            com_position=data.com[0].copy(),
+            com_jacobian=data.Jcom.copy(),
+            com_drift=data.acom[0].copy(),
+        )
+
+    def _frame_terms(self, frame_id: int) -> FrameTerms:
+        model, data = self.model, self.data
+        jacobian = pin.getFrameJacobian(model, data, frame_id, _WORLD_ALIGNED)
+        drift = pin.getFrameClassicalAcceleration(model, data, frame_id, _WORLD_ALIGNED)
+        placement = data.oMf[frame_id]
+        return FrameTerms(
+            position=placement.translation.copy(),
+            rotation=placement.rotation.copy(),
+            linear_jacobian=jacobian[:3].copy(),
+            angular_jacobian=jacobian[3:].copy(),
+            linear_drift=drift.linear.copy(),
+            angular_drift=drift.angular.copy(),
+        )
