@@ -90,10 +90,11 @@ class RobotModel:
         self.frame_ids = {name: self._frame_id(name) for name in dict.fromkeys(tracked)}
         self.total_mass_kg = float(pin.computeTotalMass(self.model))
         self._zero_v = np.zeros(self.nv)
+        self._lower = np.tril_indices(self.nv, -1)
 
     @property
     def nu(self) -> int:
-        return self.actuation.shape[1]
+        return int(self.actuation.shape[1])
 
     def _joint_v_index(self, name: str) -> int:
         if not self.model.existJointName(name):
@@ -120,7 +121,8 @@ class RobotModel:
         pin.computeAllTerms(model, data, q, v)
         pin.centerOfMass(model, data, q, v, self._zero_v)  # 2nd-order kinematics with v̇ = 0
         pin.updateFramePlacements(model, data)
-        mass_matrix = np.triu(data.M) + np.triu(data.M, 1).T
+        mass_matrix = data.M.copy()  # Pinocchio fills the upper triangle only
+        mass_matrix[self._lower] = mass_matrix.T[self._lower]
         frames = {name: self._frame_terms(fid) for name, fid in self.frame_ids.items()}
         return ModelTerms(
             q=q.copy(),
@@ -140,10 +142,10 @@ class RobotModel:
         drift = pin.getFrameClassicalAcceleration(model, data, frame_id, _WORLD_ALIGNED)
         placement = data.oMf[frame_id]
         return FrameTerms(
-            position=placement.translation.copy(),
+            position=placement.translation.copy(),  # views into data.oMf otherwise
             rotation=placement.rotation.copy(),
-            linear_jacobian=jacobian[:3].copy(),
-            angular_jacobian=jacobian[3:].copy(),
+            linear_jacobian=jacobian[:3],  # getFrameJacobian returns a new array
+            angular_jacobian=jacobian[3:],
             linear_drift=drift.linear.copy(),
             angular_drift=drift.angular.copy(),
         )

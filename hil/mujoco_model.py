@@ -22,9 +22,7 @@ FREE_JOINT_NAME = "root_joint"
 def _urdf_spec(description: RobotDescription) -> mujoco.MjSpec:
     text = description.model.read_text(encoding="utf-8")
     if "package://example-robot-data/robots" in text:
-        text = text.replace(
-            "package://example-robot-data/robots", str(example_robot_data_root())
-        )
+        text = text.replace("package://example-robot-data/robots", str(example_robot_data_root()))
     text = re.sub(r"(<robot\b[^>]*>)", r"\1" + _URDF_COMPILER, text, count=1)
     spec = mujoco.MjSpec.from_string(text)
     if description.add_free_flyer:

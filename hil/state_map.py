@@ -67,7 +67,9 @@ class StateMap:
             qadr, vadr = int(mj_model.jnt_qposadr[mj_id]), int(mj_model.jnt_dofadr[mj_id])
             if mj_model.jnt_type[mj_id] == mujoco.mjtJoint.mjJNT_FREE:
                 if (joint.nq, joint.nv) != (7, 6):
-                    raise ConfigError(f"MuJoCo free joint {name!r} is not a free flyer in Pinocchio")
+                    raise ConfigError(
+                        f"MuJoCo free joint {name!r} is not a free flyer in Pinocchio"
+                    )
                 self._free.append(_FreeBlock(qadr, vadr, joint.idx_q, joint.idx_v))
             elif joint.nq == joint.nv == 1:
                 scalar_q.append((qadr, joint.idx_q))

@@ -14,14 +14,15 @@
   <option timestep="0.001" gravity="0 0 -9.81" integrator="implicitfast"/>
   <default>
     <joint damping="0" armature="0"/>
-    <geom contype="1" conaffinity="1" friction="0.8 0.005 0.0001" solref="0.002 1" solimp="0.95 0.99 0.001"/>
+    <!-- robot geoms collide with the ground only (contype 1, conaffinity 0) -->
+    <geom contype="1" conaffinity="0" friction="0.8 0.005 0.0001" solref="0.004 1" solimp="0.9 0.95 0.001"/>
     <default class="link">
       <geom type="capsule" size="0.03" rgba="0.6 0.6 0.7 1"/>
     </default>
   </default>
   <worldbody>
     <light pos="0 -3 3" dir="0 1 -1"/>
-    <geom name="ground" type="plane" size="50 2 0.1" rgba="0.85 0.85 0.8 1"/>
+    <geom name="ground" type="plane" size="50 2 0.1" contype="1" conaffinity="1" rgba="0.85 0.85 0.8 1"/>
     <body name="torso" pos="0 0 0.8">
       <joint name="base_x" type="slide" axis="1 0 0"/>
       <joint name="base_z" type="slide" axis="0 0 1"/>
@@ -36,7 +37,7 @@
         <body name="left_tibia" pos="0 0 -0.4">
           <joint name="left_knee" type="hinge" axis="0 1 0" armature="0.83"/>
           <inertial pos="0 0 -0.24" mass="3.2" diaginertia="0.2 0.2 0.2"/>
-          <geom name="left_tibia" class="link" fromto="0 0 0 0 0 -0.39"/>
+          <geom name="left_tibia" class="link" fromto="0 0 0 0 0 -0.36"/>
           <geom name="left_foot" type="sphere" pos="0 0 -0.4" size="0.01" rgba="0.2 0.2 0.2 1"/>
           <site name="left_foot" pos="0 0 -0.4" size="0.011"/>
         </body>
@@ -48,7 +49,7 @@
         <body name="right_tibia" pos="0 0 -0.4">
           <joint name="right_knee" type="hinge" axis="0 1 0" armature="0.83"/>
           <inertial pos="0 0 -0.24" mass="3.2" diaginertia="0.2 0.2 0.2"/>
-          <geom name="right_tibia" class="link" fromto="0 0 0 0 0 -0.39"/>
+          <geom name="right_tibia" class="link" fromto="0 0 0 0 0 -0.36"/>
           <geom name="right_foot" type="sphere" pos="0 0 -0.4" size="0.01" rgba="0.2 0.2 0.2 1"/>
           <site name="right_foot" pos="0 0 -0.4" size="0.011"/>
         </body>
