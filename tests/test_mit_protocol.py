@@ -1,5 +1,6 @@
 import contextlib
 
+import numpy as np
 import pytest
 from hypothesis import given
 from hypothesis import strategies as st
@@ -28,6 +29,14 @@ AK80 = _codec("AK80-9")
 MIT_MOTORS = [
     name for name, spec in default_catalog().items() if isinstance(spec.protocol, MitProtocol)
 ]
+
+
+def within_one_step(actual: float, expected: float, quantizer: Quantizer) -> bool:
+    """One code, plus the float32 rounding the firmware's arithmetic adds (a few ulps)."""
+    ulps = 4 * float(np.finfo(np.float32).eps) * max(abs(quantizer.x_min), abs(quantizer.x_max))
+    return abs(actual - expected) <= quantizer.step + ulps
+
+
 KATZ = MitCodec(AK80.ranges.model_copy(update={"reply_format": "katz6"}))
 
 
@@ -91,11 +100,11 @@ def test_command_round_trip_within_one_step(
         t * r.torque_max_nm,
     )
     back = codec.decode_command(codec.encode_command(command))
-    assert abs(back.position_rad - command.position_rad) <= codec.position.step * 1.0001
-    assert abs(back.velocity_rad_s - command.velocity_rad_s) <= codec.velocity.step * 1.0001
-    assert abs(back.kp_nm_per_rad - command.kp_nm_per_rad) <= codec.kp.step * 1.0001
-    assert abs(back.kd_nm_s_per_rad - command.kd_nm_s_per_rad) <= codec.kd.step * 1.0001
-    assert abs(back.torque_nm - command.torque_nm) <= codec.torque.step * 1.0001
+    assert within_one_step(back.position_rad, command.position_rad, codec.position)
+    assert within_one_step(back.velocity_rad_s, command.velocity_rad_s, codec.velocity)
+    assert within_one_step(back.kp_nm_per_rad, command.kp_nm_per_rad, codec.kp)
+    assert within_one_step(back.kd_nm_s_per_rad, command.kd_nm_s_per_rad, codec.kd)
+    assert within_one_step(back.torque_nm, command.torque_nm, codec.torque)
 
 
 @given(
@@ -112,9 +121,9 @@ def test_reply_round_trip_both_formats(
     reply = MitReply(driver_id, p, v, t, float(temp), err)
     back = AK80.decode_reply(AK80.encode_reply(reply))
     assert (back.driver_id, back.temperature_c, back.error_code) == (driver_id, temp, err)
-    assert abs(back.position_rad - p) <= AK80.position.step * 1.0001
-    assert abs(back.velocity_rad_s - v) <= AK80.velocity.step * 1.0001
-    assert abs(back.torque_nm - t) <= AK80.torque.step * 1.0001
+    assert within_one_step(back.position_rad, p, AK80.position)
+    assert within_one_step(back.velocity_rad_s, v, AK80.velocity)
+    assert within_one_step(back.torque_nm, t, AK80.torque)
     short = KATZ.encode_reply(reply)
     assert len(short) == 6
     katz = KATZ.decode_reply(short)
