@@ -160,3 +160,31 @@ def test_special_frames() -> None:
     assert parse_special(bytes.fromhex("FFFFFFFFFFFFFFFE")) is MitSpecial.SET_ZERO
     assert parse_special(bytes.fromhex("FFFFFFFFFFFFFFFF")) is None
     assert parse_special(bytes.fromhex("FFFFFFFFFFFFFC")) is None
+
+
+def _numpy_float32_encode(x: float, lo: float, hi: float, bits: int) -> int:
+    """An independent float32 reference: numpy float32 scalars, as the C code computes."""
+    f32 = np.float32
+    xf = min(max(f32(x), f32(lo)), f32(hi))
+    return int((xf - f32(lo)) * f32((1 << bits) - 1) / (f32(hi) - f32(lo)))
+
+
+def _numpy_float32_decode(code: int, lo: float, hi: float, bits: int) -> float:
+    f32 = np.float32
+    return float(f32(code) * (f32(hi) - f32(lo)) / f32((1 << bits) - 1) + f32(lo))
+
+
+@pytest.mark.parametrize(
+    ("lo", "hi", "bits"),
+    [(-12.5, 12.5, 16), (-12.57, 12.57, 16), (-50.0, 50.0, 12), (0.0, 5.0, 12), (-18, 18, 12)],
+)
+def test_quantizer_matches_a_numpy_float32_reference(lo: float, hi: float, bits: int) -> None:
+    q = Quantizer(lo, hi, bits)
+    for code in range(0, 1 << bits, 7):
+        assert q.decode(code) == _numpy_float32_decode(code, lo, hi, bits)
+    rng = np.random.default_rng(bits)
+    samples = np.concatenate(
+        [rng.uniform(lo * 1.1, hi * 1.1, 5000), [q.decode(c) for c in range(0, 1 << bits, 97)]]
+    )
+    for x in samples:
+        assert q.encode(float(x)) == _numpy_float32_encode(float(x), lo, hi, bits)

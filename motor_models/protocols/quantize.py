@@ -5,14 +5,22 @@ The firmware (bgkatz/motorcontrol, math_ops.c) computes in IEEE float32 and trun
     u = (int)((x - x_min) * (float)((1 << bits) - 1) / (x_max - x_min))      x clamped first
     x = (float)u * (x_max - x_min) / (float)((1 << bits) - 1) + x_min
 
-Each operation is rounded to float32 here too (numpy float32 scalars), so the codes match the
-firmware's bit for bit, including at the truncation boundaries.
+Here each operation is done in double and rounded to float32 (`_f32`), which gives the float32
+result bit for bit (a double holds more than 2·24 + 2 bits, so the double rounding is exact for
++, −, ×, ÷), and the codes match the firmware's, including at the truncation boundaries.
 """
 
 import math
-from dataclasses import dataclass
+import struct
+from dataclasses import dataclass, field
 
-import numpy as np
+_F32 = struct.Struct("<f")
+
+
+def _f32(x: float) -> float:
+    """Round a double to the nearest float32 (ties to even), as a C float assignment does."""
+    value: float = _F32.unpack(_F32.pack(x))[0]
+    return value
 
 
 @dataclass(frozen=True, slots=True)
@@ -22,6 +30,15 @@ class Quantizer:
     x_min: float
     x_max: float
     bits: int
+    _lo: float = field(init=False, repr=False, compare=False)
+    _hi: float = field(init=False, repr=False, compare=False)
+    _span: float = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        lo, hi = _f32(self.x_min), _f32(self.x_max)
+        object.__setattr__(self, "_lo", lo)
+        object.__setattr__(self, "_hi", hi)
+        object.__setattr__(self, "_span", _f32(hi - lo))
 
     @property
     def max_code(self) -> int:
@@ -34,13 +51,10 @@ class Quantizer:
 
     def encode(self, x: float) -> int:
         """Clamp x to the range (NaN clamps to x_min, as fmaxf does) and truncate to a code."""
-        lo, hi = np.float32(self.x_min), np.float32(self.x_max)
-        xf = np.float32(x) if not math.isnan(x) else lo
-        xf = min(max(xf, lo), hi)
-        span = hi - lo
-        scaled = (xf - lo) * np.float32(self.max_code) / span
+        lo, hi = self._lo, self._hi
+        clamped = lo if math.isnan(x) else _f32(min(max(x, lo), hi))
+        scaled = _f32(_f32(_f32(clamped - lo) * self.max_code) / self._span)
         return min(int(scaled), self.max_code)
 
     def decode(self, code: int) -> float:
-        lo, hi = np.float32(self.x_min), np.float32(self.x_max)
-        return float(np.float32(code) * (hi - lo) / np.float32(self.max_code) + lo)
+        return _f32(_f32(_f32(float(code) * self._span) / self.max_code) + self._lo)
