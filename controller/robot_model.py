@@ -73,9 +73,13 @@ def build_pinocchio_model(description: RobotDescription) -> pin.Model:
 class RobotModel:
     """Per-tick dynamics and kinematics of one robot."""
 
-    def __init__(self, description: RobotDescription) -> None:
+    def __init__(self, description: RobotDescription, fix_base: bool = False) -> None:
+        """`fix_base` locks the root joint at its neutral configuration: the robot hung by its
+        base from a fixed support (tests, gantry experiments)."""
         self.description = description
         self.model = build_pinocchio_model(description)
+        if fix_base:
+            self.model = pin.buildReducedModel(self.model, [1], pin.neutral(self.model))
         self.data = self.model.createData()
         self.nq, self.nv = self.model.nq, self.model.nv
         self.actuated_v_index = np.array(

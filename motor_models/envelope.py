@@ -114,16 +114,6 @@ class TorqueEnvelope:
     def n_joints(self) -> int:
         return len(self.params)
 
-    def motoring_limit_nm(
-        self, speed_abs_rad_s: FloatArray, direction: int, cap_nm: FloatArray | None = None
-    ) -> FloatArray:
-        """Motoring torque available at |omega| for direction 0 (positive) or 1 (negative)."""
-        peak = self._peak[direction]
-        cap = peak if cap_nm is None else np.minimum(cap_nm, peak)
-        voltage_line = self._slope[direction] * (self._no_load[direction] - speed_abs_rad_s)
-        limit: FloatArray = np.clip(np.minimum(cap, voltage_line), 0.0, None)
-        return limit
-
     def bounds(
         self, omega_rad_s: ArrayLike, derating: ArrayLike | None = None
     ) -> tuple[FloatArray, FloatArray]:
@@ -131,7 +121,9 @@ class TorqueEnvelope:
 
         `derating` in [0, 1] per joint scales the current-limited part (peak and braking torque).
         """
-        scale = np.ones(self.n_joints) if derating is None else np.asarray(derating, np.float64)
+        if derating is None:
+            return self._bounds(omega_rad_s, self._peak, self._brake)
+        scale = np.asarray(derating, dtype=np.float64)
         return self._bounds(omega_rad_s, self._peak * scale, self._brake * scale)
 
     def continuous_bounds(self, omega_rad_s: ArrayLike) -> tuple[FloatArray, FloatArray]:
@@ -151,9 +143,11 @@ class TorqueEnvelope:
     def _bounds(
         self, omega_rad_s: ArrayLike, cap_nm: FloatArray, brake_nm: FloatArray
     ) -> tuple[FloatArray, FloatArray]:
-        """Bounds with current caps per direction (rows: positive, negative speed)."""
+        """Bounds with current caps per direction (rows: positive, negative speed); caps are
+        at most the peak. Both directions' motoring limits are computed at once, (2, n)."""
         omega = np.asarray(omega_rad_s, dtype=np.float64).reshape(self.n_joints)
-        speed = np.abs(omega)
-        upper = np.where(omega >= 0.0, self.motoring_limit_nm(speed, 0, cap_nm[0]), brake_nm[1])
-        lower = np.where(omega <= 0.0, -self.motoring_limit_nm(speed, 1, cap_nm[1]), -brake_nm[0])
+        voltage_line = self._slope * (self._no_load - np.abs(omega))
+        motoring = np.maximum(np.minimum(cap_nm, voltage_line), 0.0)
+        upper = np.where(omega >= 0.0, motoring[0], brake_nm[1])
+        lower = np.where(omega <= 0.0, -motoring[1], -brake_nm[0])
         return lower, upper

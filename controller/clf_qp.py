@@ -1,0 +1,70 @@
+"""CLF-QP, Eq. 2.27 and its relaxed form 2.32.
+
+    τ*, δ* = argmin  τᵀAᵀAτ + 2 L_fᵀ A τ + p δ²
+             s.t.    A_CLF τ ≤ b_CLF + δ,   A_CLF = L_G V · A,
+                     b_CLF = −(γ/ε) V − L_F V − L_G V · L_f
+                     A_GRF τ ≤ b_GRF,   τ_lb(q̇) ≤ τ ≤ τ_ub(q̇)
+
+δ is free, as in the source: a negative δ only tightens the CLF row and costs p δ², so δ* ≥ 0
+at the optimum without a bound (a bound δ ≥ 0 would be degenerate whenever the CLF row is
+inactive). `relaxed=False` drops δ (the hard CLF constraint of 2.27).
+"""
+
+from collections.abc import Mapping, Sequence
+from typing import Any, Literal
+
+import numpy as np
+
+from controller.clf import ResClf
+from controller.outputs import Output
+from controller.qp import QpProblem
+from controller.robot_model import ModelTerms, RobotModel
+from controller.task import ControlResult, OutputQpController, timed
+from controller.trajectories import Desired
+from motor_models.envelope import TorqueEnvelope
+
+
+class ClfQp(OutputQpController):
+    def __init__(
+        self,
+        robot: RobotModel,
+        rd1_outputs: Sequence[Output],
+        rd2_outputs: Sequence[Output],
+        envelope: TorqueEnvelope,
+        epsilon: float = 0.1,
+        relaxation_penalty: float = 1e6,
+        relaxed: bool = True,
+        clf_method: Literal["care", "ctle"] = "ctle",
+        **kwargs: Any,
+    ) -> None:
+        super().__init__(robot, rd1_outputs, rd2_outputs, envelope, **kwargs)
+        self.clf = ResClf(self.n_rd1, self.n_rd2, epsilon, method=clf_method)
+        self.relaxation_penalty = relaxation_penalty
+        self.relaxed = relaxed
+        variables = {"tau": robot.nu, **({"delta": 1} if relaxed else {})}
+        self.problem = QpProblem.empty(variables, {"clf": 1, "grf": self.grf_row_count})
+
+    def compute(
+        self, terms: ModelTerms, desired: Mapping[str, Desired], contacts: Sequence[str]
+    ) -> ControlResult:
+        start = timed()
+        task = self.task_terms(terms, desired, contacts)
+        a, lf = task.decoupling, task.drift
+        clf = self.clf.evaluate(task.eta)
+        a_clf = (clf.LgV @ a)[None, :]
+        b_clf = -self.clf.rate * clf.V - clf.LfV - clf.LgV @ lf
+        problem = self.problem
+        problem.reset()
+        hessian = 2.0 * (a.T @ a) + self._regularization
+        problem.add_cost("output_tracking", "tau", hessian, 2.0 * (a.T @ lf))
+        if self.relaxed:
+            weight = np.array([[2.0 * self.relaxation_penalty]])
+            problem.add_cost("relaxation", "delta", weight, np.zeros(1))
+            problem.set_rows("clf", {"tau": a_clf, "delta": -np.ones((1, 1))}, upper=b_clf)
+        else:
+            problem.set_rows("clf", {"tau": a_clf}, upper=b_clf)
+        self._fill_grf(problem, task)
+        problem.set_bounds("tau", task.tau_lower_nm, task.tau_upper_nm)
+        build_time = timed() - start
+        result = self.backend.solve(problem)
+        return self._finish(problem, task, result, build_time, V=clf.V)

@@ -1,0 +1,142 @@
+"""Outputs: the quantities the controllers drive to their desired trajectories.
+
+Each output evaluates, from one tick's `ModelTerms`, its actual value, its Jacobian and the
+J̇v drift term:
+
+    relative degree 2:  y = y(q),        ẏ = J v,   ÿ = J v̇ + drift
+    relative degree 1:  y = J v (a velocity-level quantity),   ẏ = J v̇ + drift
+"""
+
+from abc import ABC, abstractmethod
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from controller.robot_model import ModelTerms, RobotModel
+
+FloatArray = NDArray[np.float64]
+_AXES = {"x": 0, "y": 1, "z": 2}
+
+
+@dataclass(frozen=True, slots=True)
+class OutputValue:
+    value: FloatArray
+    jacobian: FloatArray
+    drift: FloatArray
+
+
+class Output(ABC):
+    name: str
+    dim: int
+    relative_degree: int
+
+    @abstractmethod
+    def evaluate(self, terms: ModelTerms) -> OutputValue: ...
+
+
+def _axes(axes: str) -> list[int]:
+    return [_AXES[a] for a in axes]
+
+
+class ComHeight(Output):
+    """Vertical position of the centre of mass (m), relative degree 2."""
+
+    dim, relative_degree = 1, 2
+
+    def __init__(self, name: str = "com_height") -> None:
+        self.name = name
+
+    def evaluate(self, terms: ModelTerms) -> OutputValue:
+        return OutputValue(terms.com_position[2:3], terms.com_jacobian[2:3], terms.com_drift[2:3])
+
+
+class ComVelocity(Output):
+    """Horizontal COM velocity along one axis (m/s), relative degree 1."""
+
+    dim, relative_degree = 1, 1
+
+    def __init__(self, axis: str = "x", name: str = "com_velocity") -> None:
+        self.name = name
+        self._axis = _AXES[axis]
+
+    def evaluate(self, terms: ModelTerms) -> OutputValue:
+        row = terms.com_jacobian[self._axis : self._axis + 1]
+        return OutputValue(row @ terms.v, row, terms.com_drift[self._axis : self._axis + 1])
+
+
+class FramePitch(Output):
+    """Pitch of a frame about the world y axis (rad), relative degree 2.
+
+    θ = atan2(R_xz, R_zz) and θ̇ = ω_y: exact for planar robots (rotation about y only); for a
+    3D robot it is the y-component of the angular velocity, a good approximation near upright.
+    """
+
+    dim, relative_degree = 1, 2
+
+    def __init__(self, frame: str, name: str = "torso_pitch") -> None:
+        self.name = name
+        self.frame = frame
+
+    def evaluate(self, terms: ModelTerms) -> OutputValue:
+        f = terms.frames[self.frame]
+        pitch = np.arctan2(f.rotation[0, 2], f.rotation[2, 2])
+        return OutputValue(np.array([pitch]), f.angular_jacobian[1:2], f.angular_drift[1:2])
+
+
+class RelativePosition(Output):
+    """Position of one frame relative to another along some world axes (m), relative degree 2."""
+
+    relative_degree = 2
+
+    def __init__(self, point: str, reference: str, axes: str = "xz", name: str = "") -> None:
+        self.point, self.reference = point, reference
+        self._axes = _axes(axes)
+        self.dim = len(self._axes)
+        self.name = name or f"{point}_from_{reference}"
+
+    def evaluate(self, terms: ModelTerms) -> OutputValue:
+        a, b, ix = terms.frames[self.point], terms.frames[self.reference], self._axes
+        return OutputValue(
+            (a.position - b.position)[ix],
+            (a.linear_jacobian - b.linear_jacobian)[ix],
+            (a.linear_drift - b.linear_drift)[ix],
+        )
+
+
+class JointAngles(Output):
+    """Angles of 1-DoF joints (rad), relative degree 2."""
+
+    relative_degree = 2
+
+    def __init__(self, robot: RobotModel, joints: Sequence[str], name: str = "joints") -> None:
+        self.name = name
+        self.dim = len(joints)
+        ids = [robot.model.getJointId(j) for j in joints]
+        self._q_index = np.array([robot.model.joints[i].idx_q for i in ids])
+        self._jacobian = np.zeros((self.dim, robot.nv))
+        self._jacobian[np.arange(self.dim), [robot.model.joints[i].idx_v for i in ids]] = 1.0
+
+    def evaluate(self, terms: ModelTerms) -> OutputValue:
+        return OutputValue(terms.q[self._q_index], self._jacobian, np.zeros(self.dim))
+
+
+@dataclass(frozen=True, slots=True)
+class StackedOutputs:
+    """All outputs of one relative degree, stacked in order."""
+
+    value: FloatArray
+    jacobian: FloatArray
+    drift: FloatArray
+
+
+def stack(outputs: Sequence[Output], terms: ModelTerms, nv: int) -> StackedOutputs:
+    if not outputs:
+        return StackedOutputs(np.zeros(0), np.zeros((0, nv)), np.zeros(0))
+    values = [o.evaluate(terms) for o in outputs]
+    return StackedOutputs(
+        np.concatenate([v.value for v in values]),
+        np.vstack([v.jacobian for v in values]),
+        np.concatenate([v.drift for v in values]),
+    )

@@ -1,0 +1,233 @@
+"""What both QP controllers share: output errors, the decoupling matrix and L_f (Eq. 2.15), the
+GRF rows and the speed-dependent torque bounds at one tick, and the fallback when a QP fails.
+
+With q̈ = Ā τ + b̄ (contacts eliminated) and outputs y1 (RD1), y2 (RD2):
+
+    [Ẏ1; Ÿ2] = L_f + A τ,   A = [J1 Ā; J2 Ā],
+    L_f = [J1 b̄ + J̇1 v − ẏ1ᵈ;  J2 b̄ + J̇2 v − ÿ2ᵈ]
+    η = [Y1; Y2; Ẏ2] = [y1 − y1ᵈ; y2 − y2ᵈ; J2 v − ẏ2ᵈ]
+"""
+
+import time
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from controller.contact import ConstrainedDynamics, constrained_dynamics, friction_pyramid, grf_rows
+from controller.outputs import Output, stack
+from controller.qp import QpBackend, QpProblem, QpResult, make_backend
+from controller.robot_model import ModelTerms, RobotModel
+from controller.trajectories import Desired
+from motor_models.envelope import TorqueEnvelope
+from motor_models.errors import ConfigError
+
+FloatArray = NDArray[np.float64]
+
+
+@dataclass(frozen=True, slots=True)
+class TaskTerms:
+    decoupling: FloatArray
+    """A (o1 + o2, nu)."""
+    drift: FloatArray
+    """L_f (o1 + o2,)."""
+    eta: FloatArray
+    """[Y1; Y2; Ẏ2]."""
+    n_rd1: int
+    n_rd2: int
+    dynamics: ConstrainedDynamics
+    grf_matrix: FloatArray
+    grf_bound: FloatArray
+    tau_lower_nm: FloatArray
+    tau_upper_nm: FloatArray
+
+    @property
+    def y1_error(self) -> FloatArray:
+        return self.eta[: self.n_rd1]
+
+    @property
+    def y2_error(self) -> FloatArray:
+        return self.eta[self.n_rd1 : self.n_rd1 + self.n_rd2]
+
+    @property
+    def y2_rate_error(self) -> FloatArray:
+        return self.eta[self.n_rd1 + self.n_rd2 :]
+
+    def contact_forces(self, tau_nm: FloatArray) -> FloatArray:
+        """F = A_h τ + b_h for a torque."""
+        return self.dynamics.force_matrix @ tau_nm + self.dynamics.force_offset
+
+
+@dataclass(frozen=True, slots=True)
+class Diagnostics:
+    status: str
+    success: bool
+    iterations: int
+    solve_time_s: float
+    build_time_s: float
+    backend: str
+    fallback: bool
+    V: float = float("nan")
+    delta: float = float("nan")
+
+
+@dataclass(frozen=True, slots=True)
+class ControlResult:
+    torque_nm: FloatArray
+    task: TaskTerms
+    diagnostics: Diagnostics
+    problem: QpProblem
+
+
+class TorqueFallback:
+    """When a QP fails: the last good torque, decayed by `decay` per failed tick, inside the
+    current bounds (zero before any good torque). The next good solve takes over at once."""
+
+    def __init__(self, n_joints: int, decay: float = 0.9) -> None:
+        if not 0.0 <= decay < 1.0:
+            raise ConfigError(f"fallback decay must be in [0, 1), got {decay}")
+        self.decay = decay
+        self.last_good = np.zeros(n_joints)
+        self.failed_ticks = 0
+
+    def good(self, tau_nm: FloatArray) -> FloatArray:
+        self.last_good = tau_nm.copy()
+        self.failed_ticks = 0
+        return tau_nm
+
+    def failed(self, lower: FloatArray, upper: FloatArray) -> FloatArray:
+        self.failed_ticks += 1
+        self.last_good = np.clip(self.last_good * self.decay, lower, upper)
+        return self.last_good.copy()
+
+
+class OutputQpController:
+    """Base of CLF-QP and TSC-QP: builds TaskTerms, owns the QP shape, backend and fallback."""
+
+    def __init__(
+        self,
+        robot: RobotModel,
+        rd1_outputs: Sequence[Output],
+        rd2_outputs: Sequence[Output],
+        envelope: TorqueEnvelope,
+        contact_axes: str = "xz",
+        friction_coefficient: float = 0.6,
+        backend: str | QpBackend = "daqp",
+        torque_regularization: float = 1e-8,
+        fallback_decay: float = 0.9,
+    ) -> None:
+        if envelope.n_joints != robot.nu:
+            raise ConfigError(f"envelope covers {envelope.n_joints} joints, robot has {robot.nu}")
+        for output in rd1_outputs:
+            if output.relative_degree != 1:
+                raise ConfigError(f"output {output.name} is not relative degree 1")
+        for output in rd2_outputs:
+            if output.relative_degree != 2:
+                raise ConfigError(f"output {output.name} is not relative degree 2")
+        self.robot = robot
+        self.rd1, self.rd2 = list(rd1_outputs), list(rd2_outputs)
+        self.envelope = envelope
+        self.contact_axes = contact_axes
+        self.friction_coefficient = friction_coefficient
+        self.backend = make_backend(backend) if isinstance(backend, str) else backend
+        self.torque_regularization = torque_regularization
+        self._regularization = torque_regularization * np.eye(robot.nu)
+        self.fallback = TorqueFallback(robot.nu, fallback_decay)
+        self.n_rd1 = sum(o.dim for o in self.rd1)
+        self.n_rd2 = sum(o.dim for o in self.rd2)
+        self._pyramid_rows = friction_pyramid(contact_axes, friction_coefficient).shape[0]
+        self.grf_row_count = self._pyramid_rows * len(robot.description.contact_points)
+
+    def task_terms(
+        self, terms: ModelTerms, desired: Mapping[str, Desired], contacts: Sequence[str]
+    ) -> TaskTerms:
+        nv = self.robot.nv
+        dynamics = constrained_dynamics(terms, contacts, self.contact_axes)
+        y1, y2 = stack(self.rd1, terms, nv), stack(self.rd2, terms, nv)
+        d1, d2 = self._stacked_desired(self.rd1, desired), self._stacked_desired(self.rd2, desired)
+        decoupling = np.vstack(
+            [y1.jacobian @ dynamics.accel_matrix, y2.jacobian @ dynamics.accel_matrix]
+        )
+        drift = np.concatenate(
+            [
+                y1.jacobian @ dynamics.accel_offset + y1.drift - d1.velocity,
+                y2.jacobian @ dynamics.accel_offset + y2.drift - d2.acceleration,
+            ]
+        )
+        eta = np.concatenate(
+            [y1.value - d1.value, y2.value - d2.value, y2.jacobian @ terms.v - d2.velocity]
+        )
+        grf_matrix, grf_bound = grf_rows(
+            dynamics, len(contacts), self.contact_axes, self.friction_coefficient
+        )
+        lower, upper = self.envelope.bounds(terms.v[self.robot.actuated_v_index])
+        return TaskTerms(
+            decoupling,
+            drift,
+            eta,
+            self.n_rd1,
+            self.n_rd2,
+            dynamics,
+            grf_matrix,
+            grf_bound,
+            lower,
+            upper,
+        )
+
+    @staticmethod
+    def _stacked_desired(outputs: Sequence[Output], desired: Mapping[str, Desired]) -> Desired:
+        missing = [o.name for o in outputs if o.name not in desired]
+        if missing:
+            raise ConfigError(f"no desired trajectory for outputs {missing}")
+        if not outputs:
+            empty = np.zeros(0)
+            return Desired(empty, empty, empty)
+        parts = [desired[o.name] for o in outputs]
+        return Desired(
+            np.concatenate([p.value for p in parts]),
+            np.concatenate([p.velocity for p in parts]),
+            np.concatenate([p.acceleration for p in parts]),
+        )
+
+    def _fill_grf(self, problem: QpProblem, task: TaskTerms) -> None:
+        rows = np.zeros((self.grf_row_count, self.robot.nu))
+        bound = np.full(self.grf_row_count, np.inf)
+        n = task.grf_matrix.shape[0]
+        rows[:n], bound[:n] = task.grf_matrix, task.grf_bound
+        problem.set_rows("grf", {"tau": rows}, upper=np.minimum(bound, 1e20))
+
+    def _finish(
+        self,
+        problem: QpProblem,
+        task: TaskTerms,
+        result: QpResult,
+        build_time_s: float,
+        V: float = float("nan"),
+    ) -> ControlResult:
+        if result.success:
+            # the solver meets bounds to its tolerance (~1e-8); the drivers' envelope is exact
+            solved = np.clip(
+                result.x[problem.variables["tau"]], task.tau_lower_nm, task.tau_upper_nm
+            )
+            tau = self.fallback.good(solved)
+        else:
+            tau = self.fallback.failed(task.tau_lower_nm, task.tau_upper_nm)
+        delta = float("nan")
+        if "delta" in problem.variables and result.success:
+            delta = float(result.x[problem.variables["delta"]][0])
+        diagnostics = Diagnostics(
+            result.status,
+            result.success,
+            result.iterations,
+            result.solve_time_s,
+            build_time_s,
+            result.backend,
+            not result.success,
+            V,
+            delta,
+        )
+        return ControlResult(tau, task, diagnostics, problem)
+
+
+timed = time.perf_counter

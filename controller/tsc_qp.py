@@ -1,0 +1,64 @@
+"""TSC-QP, Eq. 2.41: task-space control on the outputs.
+
+Ẏ = 𝒜 τ + ℬ  (here: the output-error derivatives A τ + L_f)
+desired:  Ẏ1ᵈᵉˢ = −K_P1 Y1,   Ÿ2ᵈᵉˢ = −K_P2 Y2 − K_D2 Ẏ2
+τ* = argmin ‖A τ + L_f − Ẏᵈᵉˢ‖²   s.t.  A_GRF τ ≤ b_GRF,  τ_lb(q̇) ≤ τ ≤ τ_ub(q̇)
+"""
+
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from controller.outputs import Output
+from controller.qp import QpProblem
+from controller.robot_model import ModelTerms, RobotModel
+from controller.task import ControlResult, OutputQpController, timed
+from controller.trajectories import Desired
+from motor_models.envelope import TorqueEnvelope
+
+
+class TscQp(OutputQpController):
+    def __init__(
+        self,
+        robot: RobotModel,
+        rd1_outputs: Sequence[Output],
+        rd2_outputs: Sequence[Output],
+        envelope: TorqueEnvelope,
+        kp1: ArrayLike = 10.0,
+        kp2: ArrayLike = 100.0,
+        kd2: ArrayLike = 20.0,
+        **kwargs: Any,
+    ) -> None:
+        super().__init__(robot, rd1_outputs, rd2_outputs, envelope, **kwargs)
+        self.kp1 = np.broadcast_to(np.asarray(kp1, dtype=np.float64), (self.n_rd1,)).copy()
+        self.kp2 = np.broadcast_to(np.asarray(kp2, dtype=np.float64), (self.n_rd2,)).copy()
+        self.kd2 = np.broadcast_to(np.asarray(kd2, dtype=np.float64), (self.n_rd2,)).copy()
+        self.problem = QpProblem.empty({"tau": robot.nu}, {"grf": self.grf_row_count})
+
+    def desired_error_rates(self, eta: np.ndarray) -> np.ndarray:
+        n1, n2 = self.n_rd1, self.n_rd2
+        y1, y2, dy2 = eta[:n1], eta[n1 : n1 + n2], eta[n1 + n2 :]
+        return np.concatenate([-self.kp1 * y1, -self.kp2 * y2 - self.kd2 * dy2])
+
+    def compute(
+        self, terms: ModelTerms, desired: Mapping[str, Desired], contacts: Sequence[str]
+    ) -> ControlResult:
+        start = timed()
+        task = self.task_terms(terms, desired, contacts)
+        a = task.decoupling
+        residual = task.drift - self.desired_error_rates(task.eta)
+        problem = self.problem
+        problem.reset()
+        problem.add_cost(
+            "task_tracking",
+            "tau",
+            2.0 * (a.T @ a) + self._regularization,
+            2.0 * (a.T @ residual),
+        )
+        self._fill_grf(problem, task)
+        problem.set_bounds("tau", task.tau_lower_nm, task.tau_upper_nm)
+        build_time = timed() - start
+        result = self.backend.solve(problem)
+        return self._finish(problem, task, result, build_time)
