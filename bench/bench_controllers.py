@@ -109,10 +109,11 @@ def main() -> None:
     print(f"\nCLF-QP / TSC-QP on the five-link walker, {N_TICKS} ticks, per backend")
     print(machine_line())
     header = (
-        f"{'controller':<8}{'backend':<9}{'model p50':>10}{'build p50':>10}{'solve p50':>10}"
-        f"{'solve p99':>10}{'tick p50':>10}{'tick p99':>10}{'max |Δτ| N·m':>14}"
+        f"{'ctrl':<8}{'backend':<9}{'model p50':>10}{'build p50':>10}{'solve p50':>10}"
+        f"{'solve p99':>10}{'tick p50':>10}{'tick p99':>10}{'max |Δτ| N·m':>14}{'failed':>8}"
     )
-    print(header + "   (µs; Δτ against DAQP's exact solution)")
+    print(header)
+    print("(µs; Δτ: torque against DAQP's exact solution; failed: ticks on the fallback torque)")
     ticks: dict[tuple[str, str], np.ndarray] = {}
     for kind in ("CLF-QP", "TSC-QP"):
         for backend in backends:
@@ -122,7 +123,7 @@ def main() -> None:
                 f"{kind:<8}{backend:<9}{np.median(r['model']):>10.1f}{np.median(r['build']):>10.1f}"
                 f"{np.median(r['solve']):>10.1f}{np.percentile(r['solve'], 99):>10.1f}"
                 f"{np.median(r['tick']):>10.1f}{np.percentile(r['tick'], 99):>10.1f}"
-                f"{r['error'].max():>14.2e}"
+                f"{r['error'].max():>14.2e}{int(r['failed'].sum()):>8}"
             )
     if "qpoases" in backends:
         print("\ntick median ratio to qpOASES (via casadi), same run:")
