@@ -139,6 +139,12 @@ class OutputQpController:
         self._pyramid_rows = friction_pyramid(contact_axes, friction_coefficient).shape[0]
         self.grf_row_count = self._pyramid_rows * len(robot.description.contact_points)
 
+    def compute(
+        self, terms: ModelTerms, desired: Mapping[str, Desired], contacts: Sequence[str]
+    ) -> ControlResult:
+        """Torques for one tick (implemented by CLF-QP and TSC-QP)."""
+        raise NotImplementedError
+
     def task_terms(
         self, terms: ModelTerms, desired: Mapping[str, Desired], contacts: Sequence[str]
     ) -> TaskTerms:

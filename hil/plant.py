@@ -237,6 +237,16 @@ class Plant:
                     forces[k] += world if geom2 in geoms else -world
         return forces
 
+    def non_foot_contacts(self) -> list[str]:
+        """Names of geoms other than the feet's that are in contact (a fall, for a walker)."""
+        feet = frozenset().union(*self._contact_geoms)
+        names = set()
+        for i in range(self.data.ncon):
+            for geom in (int(g) for g in self.data.contact[i].geom):
+                if geom not in feet and self.model.geom_bodyid[geom] != 0:
+                    names.add(self.model.geom(geom).name or f"geom {geom}")
+        return sorted(names)
+
     def ground_truth(self) -> GroundTruth:
         q, v = self.state_map.to_pinocchio(self.data.qpos, self.data.qvel)
         return GroundTruth(

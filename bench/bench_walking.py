@@ -1,0 +1,98 @@
+"""The walking report: speed sweep, push recovery and the direct loop's real-time factor, for
+both controllers (simulated time; wall time only for the real-time factor and tick times).
+
+Run: ./dev.sh bench   (or .venv/bin/python -m bench.bench_walking)
+"""
+
+import time
+from pathlib import Path
+
+import numpy as np
+
+from bench.timing import machine_line
+from hil.direct import Push, WalkConfig, run_direct
+from hil.wiring import load_wiring
+
+WIRING = load_wiring(Path(__file__).parents[1] / "configs/robots/rabbit_wiring.yaml")
+SPEEDS = (0.0, 0.25, 0.5, 0.75, 1.0, -0.25)
+SWEEP_S = 20.0
+PUSH_AT_S = 6.0
+PUSH_RUN_S = 11.0
+
+
+def sweep(controller: str) -> None:
+    print(f"\n{controller.upper()}-QP speed sweep, {SWEEP_S:.0f} s each")
+    print(
+        f"{'cmd m/s':>8}{'result':>22}{'mean m/s':>10}{'RMS zc mm':>10}{'RMS θ mrad':>11}"
+        f"{'RMS xs mm':>10}{'RMS zs mm':>10}{'binds %':>8}{'fallback':>9}{'RTF':>6}"
+    )
+    for speed in SPEEDS:
+        started = time.perf_counter()
+        log = run_direct(
+            WIRING.description,
+            WIRING,
+            WalkConfig(controller=controller, speed_m_s=speed, duration_s=SWEEP_S),
+        )  # type: ignore[arg-type]
+        wall = time.perf_counter() - started
+        rms = log.tracking_rms()
+        result = f"fell at {log.fall_time_s:.1f} s" if log.fall_reason else "walked"
+        print(
+            f"{speed:>8.2f}{result:>22}{log.mean_speed_m_s():>10.3f}"
+            f"{1e3 * rms['com_height']:>10.1f}"
+            f"{1e3 * rms['torso_pitch']:>11.1f}{1e3 * rms['swing_foot_x']:>10.1f}"
+            f"{1e3 * rms['swing_foot_z']:>10.1f}{100 * log.envelope_binding_fraction():>8.1f}"
+            f"{int((~log.qp_success).sum()):>9}{log.time_s[-1] / wall:>6.2f}"
+        )
+
+
+def recovers(controller: str, force_n: float) -> bool:
+    config = WalkConfig(
+        controller=controller,
+        speed_m_s=0.5,
+        duration_s=PUSH_RUN_S,  # type: ignore[arg-type]
+        pushes=[Push(time_s=PUSH_AT_S, force_n=force_n, duration_s=0.1)],
+    )
+    return run_direct(WIRING.description, WIRING, config).fall_reason is None
+
+
+def largest_push(controller: str, sign: float) -> float:
+    """Bisection on the push magnitude (N) recovered at 0.5 m/s; 10 N resolution."""
+    low, high = 0.0, 400.0
+    if recovers(controller, sign * high):
+        return high
+    while high - low > 10.0:
+        mid = 0.5 * (low + high)
+        low, high = (mid, high) if recovers(controller, sign * mid) else (low, mid)
+    return low
+
+
+def timing(controller: str) -> None:
+    log = run_direct(
+        WIRING.description,
+        WIRING,
+        WalkConfig(controller=controller, speed_m_s=0.5, duration_s=10.0),
+    )  # type: ignore[arg-type]
+    ticks = log.controller_time_s[log.walking] * 1e6
+    print(
+        f"{controller.upper()}-QP walking controller tick: p50 {np.median(ticks):.0f} µs, "
+        f"p99 {np.percentile(ticks, 99):.0f} µs"
+    )
+
+
+def main() -> None:
+    print(machine_line())
+    for controller in ("clf", "tsc"):
+        sweep(controller)
+    print(f"\npush recovery at 0.5 m/s: 0.1 s horizontal push on the torso at t = {PUSH_AT_S} s")
+    for controller in ("clf", "tsc"):
+        forward, backward = largest_push(controller, 1.0), largest_push(controller, -1.0)
+        print(
+            f"{controller.upper()}-QP: largest recovered forward {forward:.0f} N, "
+            f"backward {backward:.0f} N"
+        )
+    for controller in ("clf", "tsc"):
+        timing(controller)
+
+
+if __name__ == "__main__":
+    main()

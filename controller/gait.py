@@ -1,0 +1,216 @@
+"""The walking gait: H-LIP step placement, swing-foot trajectories, speed ramp, domain switching.
+
+Each step lasts T (single support only). With s = (t − t_step)/T:
+
+- COM height → z0, torso pitch → a constant.
+- Swing foot relative to the stance foot, horizontal: from where it was at the start of the
+  step to the H-LIP target u, x_d(s) = x0 + (u − x0) b(s), b a degree-5 Bézier with zero slope and
+  curvature at both ends. u is recomputed every tick from the LIP prediction of the pre-impact
+  COM state; its own rate of change is not fed forward.
+- Swing foot height: a degree-5 Bézier lift and strike, zero with zero velocity at s = 0,
+  about `swing_height_m` at mid-step, and zero again at s = 1 while still descending at
+  `touchdown_velocity_m_s`, so the foot strikes the ground at the planned end of the step (the
+  H-LIP prediction's horizon) rather than early. Past s = 1 the foot keeps descending at that
+  velocity until it touches.
+- Touchdown: the swing foot's contact switch closes after `touchdown_guard` of the step, or the
+  step reaches `max_step_fraction` of T; the legs swap roles and the phase restarts.
+- Commanded speed follows the target with an acceleration limit (stepping in place at 0).
+- Speed correction: the five-link walker's legs carry 60% of its mass, so its step-to-step
+  dynamics differ from the H-LIP's by far more than on Cassie, and the deadbeat law alone
+  settles at the wrong speed (seen: 0.97 m/s for 0.5 commanded). The H-LIP is therefore given
+  v_ref = v_cmd + v_i, with v_i += k_i (v_cmd − v_step) after each step (v_step: the COM's
+  average speed over that step), clamped to ±`speed_correction_limit_m_s`.
+"""
+
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+
+import numpy as np
+from pydantic import BaseModel, ConfigDict, Field
+
+from controller.hlip import Hlip
+from controller.robot_model import ModelTerms
+from controller.trajectories import Bezier, Desired, constant
+
+_SMOOTH_STEP = Bezier([0.0, 0.0, 0.0, 1.0, 1.0, 1.0])
+
+
+class GaitParams(BaseModel):
+    """Gait settings (validated; part of an experiment file)."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+    com_height_m: float = Field(0.68, gt=0.2, lt=1.5)
+    torso_pitch_rad: float = Field(0.05, ge=-0.5, le=0.5)
+    step_duration_s: float = Field(0.4, gt=0.1, lt=2.0)
+    swing_height_m: float = Field(0.07, gt=0.0, lt=0.3)
+    touchdown_velocity_m_s: float = Field(0.15, ge=0.0, lt=2.0)
+    max_step_length_m: float = Field(0.42, gt=0.0)
+    acceleration_m_s2: float = Field(0.5, gt=0.0, description="limit on the commanded speed")
+    touchdown_guard: float = Field(0.5, gt=0.0, lt=1.0)
+    max_step_fraction: float = Field(1.2, ge=1.0, le=2.0)
+    step_to_step_poles: tuple[float, float] = (0.0, 0.0)
+    speed_integral_gain: float = Field(0.5, ge=0.0, le=2.0)
+    speed_correction_limit_m_s: float = Field(0.6, ge=0.0)
+
+
+@dataclass(frozen=True, slots=True)
+class StepEvent:
+    """One completed step (for logs and plots)."""
+
+    time_s: float
+    stance: str
+    """The stance foot that just ended."""
+    step_length_m: float
+    """Where the swing foot landed, relative to the old stance foot."""
+    target_m: float
+    """The H-LIP target at touchdown."""
+    com_pre_impact: tuple[float, float]
+    by_contact: bool
+    average_speed_m_s: float
+    """COM displacement over the step divided by its duration."""
+
+
+@dataclass
+class GaitState:
+    stance: str
+    step_start_s: float
+    swing_start_x_m: float
+    speed_m_s: float = 0.0
+    speed_correction_m_s: float = 0.0
+    step_start_com_x_m: float = 0.0
+    target_m: float = 0.0
+    events: list[StepEvent] = field(default_factory=list)
+
+
+class GaitPlanner:
+    """Desired outputs for the current domain, and when to switch domains."""
+
+    def __init__(self, params: GaitParams, feet: Mapping[str, str], torso_frame: str) -> None:
+        """`feet` maps a stance name ('left', 'right') to its contact-point frame."""
+        self.params = params
+        self.feet = dict(feet)
+        self.torso_frame = torso_frame
+        self.hlip = Hlip(
+            params.com_height_m, params.step_duration_s, poles=params.step_to_step_poles
+        )
+        # b'(1) = 5 (α5 − α4) = −v_td T   =>   α4 = v_td T / 5
+        strike = params.touchdown_velocity_m_s * params.step_duration_s / 5.0
+        peak = 1.6 * params.swing_height_m  # the mid-step value of [0, 0, a, a, ~0, 0] is a·0.625
+        self._lift = Bezier([0.0, 0.0, peak, peak, strike, 0.0])
+        self.state: GaitState | None = None
+
+    @property
+    def stance(self) -> str:
+        assert self.state is not None
+        return self.state.stance
+
+    @property
+    def swing(self) -> str:
+        return "right" if self.stance == "left" else "left"
+
+    def start(self, time_s: float, stance: str, terms: ModelTerms) -> None:
+        """Begin walking (at release) with `stance` on the ground."""
+        self.state = GaitState(
+            stance,
+            time_s,
+            self._swing_x(terms, stance),
+            step_start_com_x_m=float(terms.com_position[0]),
+        )
+
+    def _swing_x(self, terms: ModelTerms, stance: str) -> float:
+        swing = "right" if stance == "left" else "left"
+        return float(
+            terms.frames[self.feet[swing]].position[0] - terms.frames[self.feet[stance]].position[0]
+        )
+
+    def phase(self, time_s: float) -> float:
+        assert self.state is not None
+        return (time_s - self.state.step_start_s) / self.params.step_duration_s
+
+    def update(
+        self,
+        time_s: float,
+        dt_s: float,
+        target_speed_m_s: float,
+        terms: ModelTerms,
+        swing_contact: bool,
+    ) -> dict[str, Desired]:
+        """Advance the speed ramp, switch domains on touchdown, and return the desired outputs."""
+        state = self.state
+        assert state is not None
+        limit = self.params.acceleration_m_s2 * dt_s
+        state.speed_m_s += float(np.clip(target_speed_m_s - state.speed_m_s, -limit, limit))
+        s = self.phase(time_s)
+        touchdown = swing_contact and s >= self.params.touchdown_guard
+        if touchdown or s >= self.params.max_step_fraction:
+            self._switch(time_s, terms, by_contact=touchdown)
+            s = 0.0
+        return self._desired(time_s, s, terms)
+
+    def _com_relative(self, terms: ModelTerms) -> tuple[float, float]:
+        stance = terms.frames[self.feet[self.stance]]
+        p = float(terms.com_position[0] - stance.position[0])
+        v = float((terms.com_jacobian @ terms.v)[0])
+        return p, v
+
+    def _switch(self, time_s: float, terms: ModelTerms, by_contact: bool) -> None:
+        state = self.state
+        assert state is not None
+        landed = self._swing_x(terms, state.stance)
+        com_x = float(terms.com_position[0])
+        duration = max(time_s - state.step_start_s, 1e-6)
+        step_speed = (com_x - state.step_start_com_x_m) / duration
+        limit = self.params.speed_correction_limit_m_s
+        state.speed_correction_m_s = float(
+            np.clip(
+                state.speed_correction_m_s
+                + self.params.speed_integral_gain * (state.speed_m_s - step_speed),
+                -limit,
+                limit,
+            )
+        )
+        state.events.append(
+            StepEvent(
+                time_s,
+                state.stance,
+                landed,
+                state.target_m,
+                self._com_relative(terms),
+                by_contact,
+                step_speed,
+            )
+        )
+        state.step_start_com_x_m = com_x
+        new_stance = self.swing
+        state.stance = new_stance
+        state.step_start_s = time_s
+        state.swing_start_x_m = self._swing_x(terms, new_stance)
+
+    def _desired(self, time_s: float, s: float, terms: ModelTerms) -> dict[str, Desired]:
+        state, params = self.state, self.params
+        assert state is not None
+        p, v = self._com_relative(terms)
+        remaining = max(params.step_duration_s * (1.0 - s), 0.0)
+        p_pre, v_pre = self.hlip.predict(p, v, remaining)
+        target = self.hlip.step_length(p_pre, v_pre, state.speed_m_s + state.speed_correction_m_s)
+        state.target_m = float(np.clip(target, -params.max_step_length_m, params.max_step_length_m))
+        rate = 1.0 / params.step_duration_s
+        b, db, ddb = _SMOOTH_STEP(s)
+        span = state.target_m - state.swing_start_x_m
+        if s <= 1.0:
+            lift, dlift, ddlift = self._lift(s)
+            z, dz, ddz = lift[0], dlift[0] * rate, ddlift[0] * rate**2
+        else:  # late: keep striking down until the contact switch closes
+            dz = -params.touchdown_velocity_m_s
+            z, ddz = dz * (s - 1.0) * params.step_duration_s, 0.0
+        swing = Desired(
+            np.array([state.swing_start_x_m + span * b[0], z]),
+            np.array([span * db[0] * rate, dz]),
+            np.array([span * ddb[0] * rate**2, ddz]),
+        )
+        return {
+            "com_height": constant([params.com_height_m]),
+            "torso_pitch": constant([params.torso_pitch_rad]),
+            "swing_foot": swing,
+        }

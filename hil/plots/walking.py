@@ -1,0 +1,99 @@
+"""Plots of one walking run (PNG): outputs, torques against the envelope, the COM phase
+portrait, and step lengths against the H-LIP targets."""
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt
+import numpy as np
+from matplotlib.figure import Figure
+
+from controller.walking import OUTPUT_NAMES
+from hil.direct import WalkLog
+
+_UNITS = {"com_height": "m", "torso_pitch": "rad", "swing_foot_x": "m", "swing_foot_z": "m"}
+_JOINTS = ("left hip", "left knee", "right hip", "right knee")
+
+
+def _save(fig: Figure, path: Path) -> Path:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)
+    return path
+
+
+def plot_outputs(log: WalkLog, path: Path) -> Path:
+    fig, axes = plt.subplots(4, 1, figsize=(10, 9), dpi=100, sharex=True)
+    w = log.walking
+    for i, (ax, name) in enumerate(zip(axes, OUTPUT_NAMES, strict=True)):
+        ax.plot(log.time_s[w], log.desired[w, i], color="0.3", linestyle="--", label="desired")
+        ax.plot(log.time_s[w], log.outputs[w, i], color="tab:blue", linewidth=0.9, label="actual")
+        ax.set_ylabel(f"{name} ({_UNITS[name]})")
+        ax.grid(True, alpha=0.3)
+    axes[0].legend(loc="upper right")
+    axes[0].set_title(f"{log.config.controller.upper()}-QP outputs, {log.config.speed_m_s} m/s")
+    axes[-1].set_xlabel("time (s)")
+    return _save(fig, path)
+
+
+def plot_torques(log: WalkLog, path: Path) -> Path:
+    fig, axes = plt.subplots(4, 1, figsize=(10, 9), dpi=100, sharex=True)
+    t = log.time_s
+    for j, ax in enumerate(axes):
+        ax.fill_between(
+            t,
+            log.torque_lower_nm[:, j],
+            log.torque_upper_nm[:, j],
+            color="tab:orange",
+            alpha=0.2,
+            label="envelope at measured speed",
+        )
+        ax.plot(t, log.torque_nm[:, j], color="tab:blue", linewidth=0.8, label="torque")
+        ax.set_ylabel(f"{_JOINTS[j]} (N·m)")
+        ax.grid(True, alpha=0.3)
+    axes[0].legend(loc="upper right")
+    binding = 100 * log.envelope_binding_fraction()
+    axes[0].set_title(f"torques vs speed-dependent envelope (binding {binding:.1f}% of ticks)")
+    axes[-1].set_xlabel("time (s)")
+    return _save(fig, path)
+
+
+def plot_phase_portrait(log: WalkLog, path: Path) -> Path:
+    w = log.walking
+    p = log.com_x_m[w] - log.stance_foot_x_m[w]
+    fig, ax = plt.subplots(figsize=(7, 6), dpi=100)
+    ax.plot(p, log.com_velocity_x_m_s[w], linewidth=0.6, color="tab:blue")
+    pre = np.array([e.com_pre_impact for e in log.events]) if log.events else np.zeros((0, 2))
+    if len(pre):
+        ax.scatter(pre[:, 0], pre[:, 1], s=10, color="tab:red", zorder=3, label="pre-impact")
+        ax.legend()
+    ax.set_xlabel("COM − stance foot, x (m)")
+    ax.set_ylabel("COM velocity, x (m/s)")
+    ax.set_title("COM phase portrait")
+    ax.grid(True, alpha=0.3)
+    return _save(fig, path)
+
+
+def plot_steps(log: WalkLog, path: Path) -> Path:
+    fig, ax = plt.subplots(figsize=(10, 4), dpi=100)
+    t = [e.time_s for e in log.events]
+    ax.plot(t, [e.step_length_m for e in log.events], "o-", markersize=3, label="step length")
+    ax.plot(t, [e.target_m for e in log.events], "x--", markersize=4, label="H-LIP target")
+    ax.set_xlabel("touchdown time (s)")
+    ax.set_ylabel("step length (m)")
+    ax.grid(True, alpha=0.3)
+    ax.legend()
+    return _save(fig, path)
+
+
+def plot_walk(log: WalkLog, directory: Path) -> list[Path]:
+    """All four plots into `directory`."""
+    return [
+        plot_outputs(log, directory / "outputs.png"),
+        plot_torques(log, directory / "torques.png"),
+        plot_phase_portrait(log, directory / "phase_portrait.png"),
+        plot_steps(log, directory / "steps.png"),
+    ]

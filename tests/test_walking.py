@@ -1,0 +1,83 @@
+"""The five-link walker walks in the direct loop (simulated time)."""
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from controller.gait import GaitParams, GaitPlanner
+from controller.hlip import Hlip
+from hil.direct import WalkConfig, WalkLog, run_direct
+from hil.wiring import load_wiring
+
+WIRING = load_wiring(Path(__file__).parents[1] / "configs/robots/rabbit_wiring.yaml")
+
+
+def test_hlip_orbit_is_period_one() -> None:
+    hlip = Hlip(0.68, 0.4)
+    u, p_pre, v_pre = hlip.orbit(0.5)
+    assert u == pytest.approx(0.2)
+    p, v = hlip.predict(p_pre - u, v_pre, 0.4)  # from post-impact back to pre-impact
+    assert (p, v) == pytest.approx((p_pre, v_pre), rel=1e-12)
+
+
+def test_hlip_deadbeat_and_placed_poles() -> None:
+    hlip = Hlip(0.68, 0.4)
+    k_p, k_v = hlip.gain
+    assert k_p == pytest.approx(1.0)
+    assert k_v == pytest.approx(1.0 / (hlip.lam * math.tanh(hlip.lam * 0.4)))
+    placed = Hlip(0.68, 0.4, poles=(0.3, 0.5))
+    a, b = placed.step_to_step()
+    eig = np.sort(np.linalg.eigvals(a + np.outer(b, placed.gain)).real)
+    np.testing.assert_allclose(eig, [0.3, 0.5], atol=1e-9)
+    with pytest.raises(ValueError, match="inside the unit circle"):
+        Hlip(0.68, 0.4, poles=(1.2, 0.0))
+
+
+def test_deadbeat_step_settles_the_lip_velocity_in_one_step() -> None:
+    hlip = Hlip(0.68, 0.4)
+    _, p_star, v_star = hlip.orbit(0.5)
+    p, v = p_star + 0.03, v_star - 0.1
+    u = hlip.step_length(p, v, 0.5)
+    _, v_next = hlip.predict(p - u, v, 0.4)
+    assert v_next == pytest.approx(v_star, rel=1e-12)
+
+
+def test_swing_height_lifts_and_strikes_at_the_planned_end() -> None:
+    params = GaitParams()
+    planner = GaitPlanner(params, {"left": "left_foot", "right": "right_foot"}, "imu")
+    z0, dz0, _ = planner._lift(0.0)
+    z1, dz1, _ = planner._lift(1.0)
+    assert z0[0] == 0.0 and dz0[0] == 0.0 and z1[0] == pytest.approx(0.0, abs=1e-15)
+    assert dz1[0] / params.step_duration_s == pytest.approx(-params.touchdown_velocity_m_s)
+    peak = max(planner._lift(s)[0][0] for s in np.linspace(0, 1, 101))
+    assert peak == pytest.approx(params.swing_height_m, rel=0.05)
+
+
+def _check_walk(log: WalkLog, speed: float) -> None:
+    assert log.fall_reason is None, f"fell at {log.fall_time_s} s: {log.fall_reason}"
+    assert log.time_s[-1] == pytest.approx(log.config.duration_s - log.config.dt_s)
+    assert log.torque_violation_nm() <= 1e-9  # the QP bound is the driver's envelope
+    walking = log.walking
+    assert np.all(log.outputs[walking, 0] > 0.55)  # COM height in a sane band
+    assert np.all(np.abs(log.outputs[walking, 1]) < 0.3)  # torso pitch
+    if speed == 0.0:
+        assert abs(log.mean_speed_m_s()) < 0.05
+    else:
+        assert log.mean_speed_m_s() == pytest.approx(speed, rel=0.05)
+
+
+@pytest.mark.parametrize("controller", ["clf", "tsc"])
+def test_walks_60_s_at_half_a_metre_per_second(controller: str) -> None:
+    config = WalkConfig(controller=controller, speed_m_s=0.5, duration_s=60.0)  # type: ignore[arg-type]
+    log = run_direct(WIRING.description, WIRING, config)
+    _check_walk(log, 0.5)
+    assert len(log.events) > 120
+    assert all(e.by_contact for e in log.events[2:])
+
+
+@pytest.mark.parametrize("controller", ["clf", "tsc"])
+def test_steps_in_place(controller: str) -> None:
+    config = WalkConfig(controller=controller, speed_m_s=0.0, duration_s=15.0)  # type: ignore[arg-type]
+    _check_walk(run_direct(WIRING.description, WIRING, config), 0.0)
