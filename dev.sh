@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # One entry point for a fresh machine: creates .venv, installs the project, then runs a job.
-#   ./dev.sh run [ARGS...]   the main job (`hil ARGS...`, default: the motor catalog tools)
+#   ./dev.sh run [ARGS...]   the main job (`hil ARGS...`, default: `hil walk`, the walker walking)
 #   ./dev.sh test [PYTEST ARGS...]   lint (ruff), type-check (mypy) and the test suite (pytest)
 #   ./dev.sh bench           the benchmarks, printed as tables
 set -euo pipefail
@@ -22,7 +22,7 @@ shift || true
 case "$job" in
     run)
         if [ "$#" -eq 0 ]; then
-            set -- motors show AK80-9
+            set -- walk --duration 10 --plot out/walk
         fi
         exec "$VENV/bin/hil" "$@"
         ;;
