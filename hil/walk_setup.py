@@ -5,7 +5,6 @@ import mujoco
 import numpy as np
 from numpy.typing import NDArray
 
-from controller.robot_model import RobotModel
 from hil.plant import Plant
 from hil.wiring import Wiring
 from motor_models.envelope import EnvelopeParams, TorqueEnvelope
@@ -73,11 +72,11 @@ def standing_pose(
     return pose
 
 
-def fallen(plant: Plant, robot_terms_com_z_m: float, pitch_rad: float) -> str | None:
+def fallen(plant: Plant, com_height_m: float, pitch_rad: float) -> str | None:
     """Why the robot counts as fallen, or None: COM too low, torso tipped, or a body other than
     a foot touching the ground."""
-    if robot_terms_com_z_m < 0.45:
-        return f"COM height {robot_terms_com_z_m:.2f} m < 0.45 m"
+    if com_height_m < 0.45:
+        return f"COM height {com_height_m:.2f} m < 0.45 m"
     if abs(pitch_rad) > 1.0:
         return f"torso pitch {pitch_rad:.2f} rad beyond ±1 rad"
     touching = plant.non_foot_contacts()
@@ -85,5 +84,3 @@ def fallen(plant: Plant, robot_terms_com_z_m: float, pitch_rad: float) -> str | 
         return f"{', '.join(touching)} touched the ground"
     return None
 
-
-__all__ = ["FEET", "TORSO_FRAME", "RobotModel", "fallen", "joint_envelope", "standing_pose"]

@@ -1,0 +1,42 @@
+from pathlib import Path
+
+import numpy as np
+from click.testing import CliRunner
+
+from hil.cli import cli
+from hil.walk_setup import joint_envelope
+from hil.wiring import load_wiring
+from motor_models.envelope import DirectionParams, EnvelopeParams
+
+WIRING_PATH = Path(__file__).parents[1] / "configs/robots/rabbit_wiring.yaml"
+
+
+def test_walk_command_summarizes_and_plots(tmp_path: Path) -> None:
+    result = CliRunner().invoke(cli, ["walk", "--duration", "1.5", "--plot", str(tmp_path)])
+    assert result.exit_code == 0, result.output
+    assert "result            walked" in result.output
+    assert "controller        TSC-QP" in result.output
+    for name in ("outputs", "torques", "phase_portrait", "steps"):
+        assert (tmp_path / f"{name}.png").read_bytes()[:4] == b"\x89PNG"
+
+
+def test_walk_command_rejects_a_malformed_push() -> None:
+    result = CliRunner().invoke(cli, ["walk", "--duration", "0.5", "--push", "five"])
+    assert result.exit_code != 0
+    assert "expected TIME_S:FORCE_N" in result.output
+
+
+def test_joint_envelope_swaps_directions_for_reversed_joints() -> None:
+    wiring = load_wiring(WIRING_PATH)
+    asymmetric = EnvelopeParams(
+        positive=DirectionParams(peak_torque_nm=20, knee_speed_rad_s=5, no_load_speed_rad_s=10),
+        negative=DirectionParams(peak_torque_nm=10, knee_speed_rad_s=5, no_load_speed_rad_s=10),
+        continuous_torque_nm=5,
+    )
+    motor = wiring.joints[0].motor.model_copy(update={"envelope": asymmetric})
+    reversed_joint = type(wiring.joints[0])("left_hip", motor, "can0", 1, -1, 0.0)
+    forward_joint = type(wiring.joints[0])("left_knee", motor, "can0", 2, 1, 0.0)
+    rewired = type(wiring)(wiring.description, (reversed_joint, forward_joint))
+    lower, upper = joint_envelope(rewired).bounds([0.0, 0.0])
+    np.testing.assert_allclose(upper, [10.0, 20.0])  # the motor's negative side is the joint's +
+    np.testing.assert_allclose(lower, [-20.0, -10.0])
