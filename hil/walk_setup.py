@@ -83,4 +83,3 @@ def fallen(plant: Plant, com_height_m: float, pitch_rad: float) -> str | None:
     if touching:
         return f"{', '.join(touching)} touched the ground"
     return None
-
