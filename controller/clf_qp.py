@@ -63,6 +63,7 @@ class ClfQp(OutputQpController):
             problem.set_rows("clf", {"tau": a_clf, "delta": -np.ones((1, 1))}, upper=b_clf)
         else:
             problem.set_rows("clf", {"tau": a_clf}, upper=b_clf)
+        self._add_torque_rate(problem)
         self._fill_grf(problem, task)
         problem.set_bounds("tau", task.tau_lower_nm, task.tau_upper_nm)
         build_time = timed() - start

@@ -116,6 +116,7 @@ class OutputQpController:
         backend: str | QpBackend = "daqp",
         torque_regularization: float = 1e-8,
         fallback_decay: float = 0.9,
+        torque_rate_weight: float = 0.0,
     ) -> None:
         if envelope.n_joints != robot.nu:
             raise ConfigError(f"envelope covers {envelope.n_joints} joints, robot has {robot.nu}")
@@ -133,6 +134,9 @@ class OutputQpController:
         self.backend = make_backend(backend) if isinstance(backend, str) else backend
         self.torque_regularization = torque_regularization
         self._regularization = torque_regularization * np.eye(robot.nu)
+        if torque_rate_weight < 0.0:
+            raise ConfigError(f"torque_rate_weight must be >= 0, got {torque_rate_weight}")
+        self.torque_rate_weight = torque_rate_weight
         self.fallback = TorqueFallback(robot.nu, fallback_decay)
         self.n_rd1 = sum(o.dim for o in self.rd1)
         self.n_rd2 = sum(o.dim for o in self.rd2)
@@ -195,6 +199,15 @@ class OutputQpController:
             np.concatenate([p.velocity for p in parts]),
             np.concatenate([p.acceleration for p in parts]),
         )
+
+    def _add_torque_rate(self, problem: QpProblem) -> None:
+        """w ‖τ − τ_prev‖² (not in the source's QPs; 0 by default): damps the tick-to-tick
+        chatter a discrete-time CLF condition can cause, τ_prev being the torque applied last."""
+        if self.torque_rate_weight > 0.0:
+            w, previous = self.torque_rate_weight, self.fallback.last_good
+            problem.add_cost(
+                "torque_rate", "tau", 2.0 * w * np.eye(self.robot.nu), -2.0 * w * previous
+            )
 
     def _fill_grf(self, problem: QpProblem, task: TaskTerms) -> None:
         rows = np.zeros((self.grf_row_count, self.robot.nu))

@@ -57,6 +57,7 @@ class TscQp(OutputQpController):
             2.0 * (a.T @ a) + self._regularization,
             2.0 * (a.T @ residual),
         )
+        self._add_torque_rate(problem)
         self._fill_grf(problem, task)
         problem.set_bounds("tau", task.tau_lower_nm, task.tau_upper_nm)
         build_time = timed() - start

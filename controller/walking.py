@@ -28,7 +28,9 @@ WALKING_DEFAULTS: dict[str, dict[str, Any]] = {
         "kp2": np.array([100.0, 100.0, 400.0, 400.0]),
         "kd2": np.array([20.0, 20.0, 40.0, 40.0]),
     },
-    "clf": {"epsilon": 0.1},
+    # CLF: without a torque-rate cost the relaxed CLF chattered ±90 N·m tick to tick in
+    # transients and limped (alternating 0.34 / 0.04 m steps); w = 0.03 removed both at 0.5 m/s
+    "clf": {"epsilon": 0.1, "torque_rate_weight": 0.03},
 }
 
 

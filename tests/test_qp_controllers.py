@@ -280,3 +280,21 @@ def test_osqp_workspace_persists_and_agrees_on_tsc() -> None:
         np.testing.assert_allclose(result.torque_nm, reference, atol=1e-4)
         workspace = workspace or backend._solver
         assert backend._solver is workspace  # set up once, then updated
+
+
+def test_torque_rate_cost_has_the_analytic_minimizer() -> None:
+    robot, outputs = hung()
+    weight = 0.05
+    tsc = TscQp(robot, [], outputs, RABBIT_ENVELOPE, torque_rate_weight=weight)
+    previous = np.array([5.0, -3.0, 2.0, 1.0])
+    tsc.fallback.last_good = previous.copy()
+    q, v = np.array([0.2, -0.3, -0.1, 0.4]), np.array([0.1, 0.0, -0.2, 0.3])
+    result = tsc.compute(robot.compute(q, v), {"joints": constant([0.25, -0.35, -0.05, 0.45])}, [])
+    a = result.task.decoupling
+    residual = result.task.drift - tsc.desired_error_rates(result.task.eta)
+    hessian = 2 * a.T @ a + 1e-8 * np.eye(4) + 2 * weight * np.eye(4)
+    expected = np.linalg.solve(hessian, -2 * a.T @ residual + 2 * weight * previous)
+    np.testing.assert_allclose(result.torque_nm, expected, rtol=1e-8, atol=1e-8)
+    assert "torque_rate" in result.problem.cost_terms
+    with pytest.raises(Exception, match="torque_rate_weight must be >= 0"):
+        TscQp(robot, [], outputs, RABBIT_ENVELOPE, torque_rate_weight=-1.0)
