@@ -10,7 +10,7 @@ at the optimum without a bound (a bound δ ≥ 0 would be degenerate whenever th
 inactive). `relaxed=False` drops δ (the hard CLF constraint of 2.27).
 """
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Sequence
 from typing import Any, Literal
 
 import numpy as np
@@ -18,9 +18,8 @@ import numpy as np
 from controller.clf import ResClf
 from controller.outputs import Output
 from controller.qp import QpProblem
-from controller.robot_model import ModelTerms, RobotModel
-from controller.task import ControlResult, OutputQpController, timed
-from controller.trajectories import Desired
+from controller.robot_model import RobotModel
+from controller.task import OutputQpController, TaskTerms
 from motor_models.envelope import TorqueEnvelope
 
 
@@ -44,28 +43,16 @@ class ClfQp(OutputQpController):
         variables = {"tau": robot.nu, **({"delta": 1} if relaxed else {})}
         self.problem = QpProblem.empty(variables, {"clf": 1, "grf": self.grf_row_count})
 
-    def compute(
-        self, terms: ModelTerms, desired: Mapping[str, Desired], contacts: Sequence[str]
-    ) -> ControlResult:
-        start = timed()
-        task = self.task_terms(terms, desired, contacts)
-        a, lf = task.decoupling, task.drift
+    def _add_objective(self, problem: QpProblem, task: TaskTerms) -> float:
+        """‖μ‖² = ‖A τ + L_f‖², the relaxation p δ², and the CLF row; returns V."""
         clf = self.clf.evaluate(task.eta)
-        a_clf = (clf.LgV @ a)[None, :]
-        b_clf = -self.clf.rate * clf.V - clf.LfV - clf.LgV @ lf
-        problem = self.problem
-        problem.reset()
-        hessian = 2.0 * (a.T @ a) + self._regularization
-        problem.add_cost("output_tracking", "tau", hessian, 2.0 * (a.T @ lf))
+        a_clf = (clf.LgV @ task.decoupling)[None, :]
+        b_clf = -self.clf.rate * clf.V - clf.LfV - clf.LgV @ task.drift
+        self._add_output_cost(problem, "output_tracking", task, task.drift)
         if self.relaxed:
             weight = np.array([[2.0 * self.relaxation_penalty]])
             problem.add_cost("relaxation", "delta", weight, np.zeros(1))
             problem.set_rows("clf", {"tau": a_clf, "delta": -np.ones((1, 1))}, upper=b_clf)
         else:
             problem.set_rows("clf", {"tau": a_clf}, upper=b_clf)
-        self._add_torque_rate(problem)
-        self._fill_grf(problem, task)
-        problem.set_bounds("tau", task.tau_lower_nm, task.tau_upper_nm)
-        build_time = timed() - start
-        result = self.backend.solve(problem)
-        return self._finish(problem, task, result, build_time, V=clf.V)
+        return clf.V

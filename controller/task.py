@@ -103,7 +103,13 @@ class TorqueFallback:
 
 
 class OutputQpController:
-    """Base of CLF-QP and TSC-QP: builds TaskTerms, owns the QP shape, backend and fallback."""
+    """Base of CLF-QP and TSC-QP: builds TaskTerms, owns the QP shape, backend and fallback.
+
+    One tick is the same for both (`compute`); a subclass sets `problem` (its fixed QP shape) and
+    adds its own costs and rows in `_add_objective`.
+    """
+
+    problem: QpProblem
 
     def __init__(
         self,
@@ -146,8 +152,32 @@ class OutputQpController:
     def compute(
         self, terms: ModelTerms, desired: Mapping[str, Desired], contacts: Sequence[str]
     ) -> ControlResult:
-        """Torques for one tick (implemented by CLF-QP and TSC-QP)."""
+        """Torques for one tick: task terms, the controller's objective, the shared torque-rate
+        cost, GRF rows and torque bounds, then the solve (or the fallback)."""
+        start = time.perf_counter()
+        task = self.task_terms(terms, desired, contacts)
+        problem = self.problem
+        problem.reset()
+        clf_value = self._add_objective(problem, task)
+        self._add_torque_rate(problem)
+        self._fill_grf(problem, task)
+        problem.set_bounds("tau", task.tau_lower_nm, task.tau_upper_nm)
+        build_time = time.perf_counter() - start
+        result = self.backend.solve(problem)
+        return self._finish(problem, task, result, build_time, V=clf_value)
+
+    def _add_objective(self, problem: QpProblem, task: TaskTerms) -> float:
+        """Add this controller's costs and rows; return V (NaN where there is no CLF)."""
         raise NotImplementedError
+
+    def _add_output_cost(
+        self, problem: QpProblem, name: str, task: TaskTerms, residual: FloatArray
+    ) -> None:
+        """‖A τ + r‖² (up to a constant): H = 2 AᵀA (+ regularization), g = 2 Aᵀ r."""
+        a = task.decoupling
+        problem.add_cost(
+            name, "tau", 2.0 * (a.T @ a) + self._regularization, 2.0 * (a.T @ residual)
+        )
 
     def task_terms(
         self, terms: ModelTerms, desired: Mapping[str, Desired], contacts: Sequence[str]
@@ -247,6 +277,3 @@ class OutputQpController:
             delta,
         )
         return ControlResult(tau, task, diagnostics, problem)
-
-
-timed = time.perf_counter

@@ -5,7 +5,7 @@ desired:  Ẏ1ᵈᵉˢ = −K_P1 Y1,   Ÿ2ᵈᵉˢ = −K_P2 Y2 − K_D2 Ẏ2
 τ* = argmin ‖A τ + L_f − Ẏᵈᵉˢ‖²   s.t.  A_GRF τ ≤ b_GRF,  τ_lb(q̇) ≤ τ ≤ τ_ub(q̇)
 """
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
@@ -13,9 +13,8 @@ from numpy.typing import ArrayLike
 
 from controller.outputs import Output
 from controller.qp import QpProblem
-from controller.robot_model import ModelTerms, RobotModel
-from controller.task import ControlResult, OutputQpController, timed
-from controller.trajectories import Desired
+from controller.robot_model import RobotModel
+from controller.task import OutputQpController, TaskTerms
 from motor_models.envelope import TorqueEnvelope
 
 
@@ -42,24 +41,8 @@ class TscQp(OutputQpController):
         y1, y2, dy2 = eta[:n1], eta[n1 : n1 + n2], eta[n1 + n2 :]
         return np.concatenate([-self.kp1 * y1, -self.kp2 * y2 - self.kd2 * dy2])
 
-    def compute(
-        self, terms: ModelTerms, desired: Mapping[str, Desired], contacts: Sequence[str]
-    ) -> ControlResult:
-        start = timed()
-        task = self.task_terms(terms, desired, contacts)
-        a = task.decoupling
+    def _add_objective(self, problem: QpProblem, task: TaskTerms) -> float:
+        """‖A τ + L_f − Ẏᵈᵉˢ‖²; no CLF, so V is NaN."""
         residual = task.drift - self.desired_error_rates(task.eta)
-        problem = self.problem
-        problem.reset()
-        problem.add_cost(
-            "task_tracking",
-            "tau",
-            2.0 * (a.T @ a) + self._regularization,
-            2.0 * (a.T @ residual),
-        )
-        self._add_torque_rate(problem)
-        self._fill_grf(problem, task)
-        problem.set_bounds("tau", task.tau_lower_nm, task.tau_upper_nm)
-        build_time = timed() - start
-        result = self.backend.solve(problem)
-        return self._finish(problem, task, result, build_time)
+        self._add_output_cost(problem, "task_tracking", task, residual)
+        return float("nan")
