@@ -10,7 +10,8 @@ from pathlib import Path
 import numpy as np
 
 from bench.timing import machine_line
-from hil.direct import Push, WalkConfig, run_direct
+from hil.direct import run_direct
+from hil.walk_run import Push, WalkConfig
 from hil.wiring import load_wiring
 
 WIRING = load_wiring(Path(__file__).parents[1] / "configs/robots/rabbit_wiring.yaml")

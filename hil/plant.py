@@ -174,9 +174,13 @@ class Plant:
         self._pushes.append(_Push(body_id, force, self.time_s + duration_s))
 
     def step(self, n_steps: int = 1) -> None:
+        """Integrate, then recompute the derived quantities at the new state: after `mj_step`
+        MuJoCo's kinematics, contacts and sensors still describe the state before integration,
+        which would put the IMU and contact switches one step behind the joint encoders."""
         for _ in range(n_steps):
             self._external_forces()
             mujoco.mj_step(self.model, self.data)
+        mujoco.mj_forward(self.model, self.data)
 
     def _external_forces(self) -> None:
         xfrc = self.data.xfrc_applied

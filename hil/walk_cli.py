@@ -6,7 +6,8 @@ from pathlib import Path
 import click
 import numpy as np
 
-from hil.direct import Push, WalkConfig, WalkLog, run_direct
+from hil.direct import run_direct
+from hil.walk_run import Push, WalkConfig, WalkLog
 from hil.wiring import load_wiring
 
 DEFAULT_WIRING = Path(__file__).parents[1] / "configs" / "robots" / "rabbit_wiring.yaml"

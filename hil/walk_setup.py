@@ -14,6 +14,8 @@ FEET = {"left": "left_foot", "right": "right_foot"}
 TORSO_FRAME = "imu"
 RESTING_SINK_M = 0.0041
 """How far the 1 cm foot spheres sink into the ground at rest under the robot's weight."""
+FOOT_GROUND_HEIGHT_M = 0.01 - RESTING_SINK_M
+"""Height of a foot point (the sphere's centre) resting on flat ground."""
 
 
 def joint_envelope(wiring: Wiring) -> TorqueEnvelope:
@@ -70,6 +72,11 @@ def standing_pose(
     qpos[1] += 0.01 - RESTING_SINK_M - lowest
     pose: FloatArray = qpos
     return pose
+
+
+def pitch_rad(rotation: FloatArray) -> float:
+    """Pitch about +y of a world-from-frame rotation (the torso's forward lean)."""
+    return float(np.arctan2(rotation[0, 2], rotation[2, 2]))
 
 
 def fallen(plant: Plant, com_height_m: float, pitch_rad: float) -> str | None:

@@ -8,7 +8,8 @@ import pytest
 
 from controller.gait import GaitParams, GaitPlanner
 from controller.hlip import Hlip
-from hil.direct import WalkConfig, WalkLog, run_direct
+from hil.direct import run_direct
+from hil.walk_run import WalkConfig, WalkLog
 from hil.wiring import load_wiring
 
 WIRING = load_wiring(Path(__file__).parents[1] / "configs/robots/rabbit_wiring.yaml")

@@ -1,0 +1,161 @@
+"""CAN bus adapters: one `BusPort` per logical bus (`can0`, `can1`, … of the wiring file) over
+one of python-can's interfaces, chosen by config, never imported by the nodes directly.
+
+    virtual        python-can's in-process bus: both nodes in one process (threads)
+    udp_multicast  one IPv4 multicast group per logical bus: separate processes, no root
+    socketcan      a Linux CAN interface (vcan0, or a real can0): separate processes
+
+python-can's udp_multicast bus hands a node its own frames back (multicast loopback, which it
+needs so that two processes on one host hear each other). A real CAN controller does not, so
+the port tags what it sends (the frame's `channel` field travels in the packet) and drops its
+own tags on receipt.
+"""
+
+import os
+import socket
+from dataclasses import dataclass
+from typing import Literal
+
+import can
+from pydantic import BaseModel, ConfigDict, Field
+
+from hil.errors import BusError
+from motor_models.frames import CanFrame
+
+BusKind = Literal["virtual", "udp_multicast", "socketcan"]
+UDP_GROUP_PREFIX = "239.74.163."
+"""Administratively scoped IPv4 multicast (python-can's default group is 239.74.163.2)."""
+UDP_FIRST_GROUP = 2
+
+
+class BusConfig(BaseModel):
+    """Which python-can interface carries the logical buses, and on which channels."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+    kind: BusKind = "virtual"
+    channels: dict[str, str] = Field(default_factory=dict)
+    """Logical bus → interface channel. Defaults: virtual `<run>-<bus>`; udp_multicast one group
+    239.74.163.(2+i) per bus; socketcan the logical name itself (`can0`)."""
+    udp_port: int | None = Field(None, ge=1024, le=65535)
+    """udp_multicast port; None: a free port picked per run, so parallel runs stay apart."""
+
+    def resolved(self, buses: tuple[str, ...], run_id: str) -> "BusConfig":
+        """Every logical bus given a channel (and a port for udp_multicast)."""
+        unknown = set(self.channels) - set(buses)
+        if unknown:
+            raise BusError(
+                f"bus channels given for {sorted(unknown)}, which the wiring does not use "
+                f"(its buses: {', '.join(buses)})"
+            )
+        channels = {}
+        for i, bus in enumerate(buses):
+            default = {
+                "virtual": f"{run_id}-{bus}",
+                "udp_multicast": f"{UDP_GROUP_PREFIX}{UDP_FIRST_GROUP + i}",
+                "socketcan": bus,
+            }[self.kind]
+            channels[bus] = self.channels.get(bus, default)
+        port = self.udp_port
+        if self.kind == "udp_multicast" and port is None:
+            port = free_udp_port()
+        return self.model_copy(update={"channels": channels, "udp_port": port})
+
+
+def free_udp_port() -> int:
+    """A port no socket on this host is bound to right now (the kernel picks it)."""
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as probe:
+        probe.bind(("", 0))
+        port: int = probe.getsockname()[1]
+        return port
+
+
+@dataclass(slots=True)
+class PortCounters:
+    sent: int = 0
+    received: int = 0
+    echoes_dropped: int = 0
+    """Own frames handed back by udp_multicast's loopback and dropped."""
+
+
+class BusPort:
+    """One node's connection to one logical bus."""
+
+    def __init__(self, name: str, bus: can.BusABC, tag: str | None = None) -> None:
+        self.name = name
+        self.bus = bus
+        self._tag = tag
+        self.counters = PortCounters()
+
+    def send(self, frame: CanFrame) -> can.Message:
+        """Send one frame; returns the message as sent (for logs)."""
+        message = can.Message(
+            arbitration_id=frame.arbitration_id,
+            data=frame.data,
+            is_extended_id=frame.is_extended_id,
+            is_remote_frame=frame.is_remote_frame,
+            is_fd=frame.is_fd,
+            dlc=frame.dlc,
+            channel=self._tag,
+            check=True,
+        )
+        try:
+            self.bus.send(message)
+        except can.CanError as exc:
+            raise BusError(f"{self.name}: send {frame} failed: {exc}") from exc
+        self.counters.sent += 1
+        return message
+
+    def recv(self, timeout_s: float | None) -> can.Message | None:
+        """The next frame from another node, or None when `timeout_s` passes (0: poll)."""
+        while True:
+            try:
+                message = self.bus.recv(timeout_s)
+            except can.CanError as exc:
+                raise BusError(f"{self.name}: receive failed: {exc}") from exc
+            if message is None:
+                return None
+            if self._tag is not None and message.channel == self._tag:
+                self.counters.echoes_dropped += 1
+                continue
+            self.counters.received += 1
+            message.channel = self.name
+            return message
+
+    def close(self) -> None:
+        self.bus.shutdown()
+
+
+def open_ports(config: BusConfig, node: str) -> dict[str, BusPort]:
+    """Open every logical bus of a resolved config for one node (`node` names its tag)."""
+    ports: dict[str, BusPort] = {}
+    try:
+        for name, channel in config.channels.items():
+            ports[name] = _open(config, name, channel, node)
+    except BaseException:
+        for port in ports.values():
+            port.close()
+        raise
+    return ports
+
+
+def _open(config: BusConfig, name: str, channel: str, node: str) -> BusPort:
+    try:
+        if config.kind == "virtual":
+            return BusPort(name, can.Bus(interface="virtual", channel=channel))
+        if config.kind == "udp_multicast":
+            bus = can.Bus(
+                interface="udp_multicast", channel=channel, port=config.udp_port, fd=False
+            )
+            return BusPort(name, bus, tag=f"{node}:{os.getpid()}")
+        return BusPort(name, can.Bus(interface="socketcan", channel=channel))
+    except (can.CanError, OSError, ValueError) as exc:
+        hint = ""
+        if config.kind == "socketcan":
+            hint = (
+                " (is the interface up? `ip link show`; this kernel may lack CAN support: "
+                "try --bus virtual or udp_multicast)"
+            )
+        raise BusError(
+            f"cannot open {config.kind} bus {name!r} on {channel!r}: {exc}{hint}"
+        ) from exc

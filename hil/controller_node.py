@@ -1,0 +1,177 @@
+"""The controller node: the robot seen only through CAN. Bus-free: the node loop hands it the
+frames it receives and sends the frames it returns.
+
+Per tick: the motor clients' latest replies and the sensor nodes' latest samples → the
+estimator (`controller.estimation.LegOdometry`: orientation and rate from the IMU, base
+position and velocity from the stance leg) → the same walking tick as the direct loop
+(`WalkBrain`) → one torque command per motor. Nothing here reads the simulator.
+"""
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import NDArray
+
+from controller.estimation import LegOdometry
+from hil.motor_client import MitClient
+from hil.sensor_frames import (
+    ContactSample,
+    ImuAssembler,
+    ImuOrientation,
+    ImuRate,
+    ImuSample,
+    decode_sensor,
+)
+from hil.walk_brain import WalkBrain
+from hil.walk_run import WalkConfig
+from hil.walk_setup import FEET, FOOT_GROUND_HEIGHT_M, TORSO_FRAME
+from hil.wiring import Wiring
+from motor_models.errors import ProtocolError
+from motor_models.frames import CanFrame, FrameLike
+
+FloatArray = NDArray[np.float64]
+Outgoing = list[tuple[str, CanFrame]]
+"""(logical bus, frame) pairs to send, in order."""
+
+
+@dataclass(slots=True)
+class ControllerCounters:
+    received: int = 0
+    malformed: int = 0
+    """Frames from a known node that do not decode (counted; the last good state is kept)."""
+    unknown: int = 0
+    """Frames no client or sensor decoder claims."""
+    driver_faults: int = 0
+    """Replies whose error code reports a driver fault."""
+    sequence_jumps: int = 0
+    last_error: str = ""
+
+
+@dataclass
+class TickTimes:
+    """Where each tick's time went, seconds per tick."""
+
+    estimate_s: list[float] = field(default_factory=list)
+    plan_s: list[float] = field(default_factory=list)
+    """Gait planner and the rest of the walking tick, QP excluded."""
+    qp_s: list[float] = field(default_factory=list)
+    """QP build and solve."""
+
+
+class ControllerNode:
+    def __init__(
+        self, wiring: Wiring, config: WalkConfig, sensor_bus: str, **controller_options: object
+    ) -> None:
+        self.wiring = wiring
+        self.sensor_bus = sensor_bus
+        self.brain = WalkBrain(wiring, config, **controller_options)
+        self.clients = [MitClient(joint) for joint in wiring.joints]
+        self._clients_on = {
+            bus: [c for c in self.clients if c.joint.bus == bus] for bus in wiring.buses
+        }
+        self.estimator = LegOdometry(self.brain.robot, TORSO_FRAME, FEET, FOOT_GROUND_HEIGHT_M)
+        contact_points = wiring.description.contact_points
+        self._n_contacts = len(contact_points)
+        self._contact_index = {side: contact_points.index(f) for side, f in FEET.items()}
+        self._imu = ImuAssembler()
+        self.imu: ImuSample | None = None
+        self.contact: ContactSample | None = None
+        self._answered: set[int] = set()
+        self._imu_fresh = self._contact_fresh = False
+        self.counters = ControllerCounters()
+        self.times = TickTimes()
+
+    # --- frames ------------------------------------------------------------------------------
+    def enable_frames(self) -> Outgoing:
+        return [(c.joint.bus, c.enable_frame()) for c in self.clients]
+
+    def disable_frames(self) -> Outgoing:
+        return [(c.joint.bus, c.disable_frame()) for c in self.clients]
+
+    def receive(self, bus: str, frame: FrameLike) -> None:
+        """Route one received frame to its motor client or sensor decoder; never raises on bad
+        bytes (they are counted, with the last problem kept in `counters.last_error`)."""
+        self.counters.received += 1
+        for client in self._clients_on.get(bus, ()):
+            if client.accepts(frame):
+                self._answered.add(id(client))
+                try:
+                    state = client.handle(frame)
+                except ProtocolError as exc:
+                    self._malformed(f"{bus}: reply for {client.joint.joint}: {exc}")
+                    return
+                if state.error is not None:
+                    self.counters.driver_faults += 1
+                    self.counters.last_error = f"{client.joint.joint}: driver fault {state.error}"
+                return
+        if bus == self.sensor_bus:
+            self._sensor(bus, frame)
+            return
+        self.counters.unknown += 1
+        self.counters.last_error = f"{bus}: frame {frame.arbitration_id:#05x} from no known node"
+
+    def _sensor(self, bus: str, frame: FrameLike) -> None:
+        try:
+            message = decode_sensor(frame, self._n_contacts)
+        except ProtocolError as exc:
+            self._malformed(f"{bus}: {exc}")
+            return
+        if isinstance(message, ContactSample):
+            self.contact, self._contact_fresh = message, True
+            return
+        assert isinstance(message, ImuOrientation | ImuRate)
+        jumps = self._imu.sequence_jumps
+        sample = self._imu.push(message)
+        self.counters.sequence_jumps += self._imu.sequence_jumps - jumps
+        if sample is not None:
+            self.imu, self._imu_fresh = sample, True
+
+    def _malformed(self, message: str) -> None:
+        self.counters.malformed += 1
+        self.counters.last_error = message
+
+    # --- state -------------------------------------------------------------------------------
+    @property
+    def ready(self) -> bool:
+        """Every motor and both sensor nodes have been heard from at least once."""
+        return (
+            all(c.state is not None for c in self.clients)
+            and self.imu is not None
+            and self.contact is not None
+        )
+
+    @property
+    def tick_complete(self) -> bool:
+        """Every motor has answered, and both sensors published, since the last command."""
+        return len(self._answered) == len(self.clients) and self._imu_fresh and self._contact_fresh
+
+    # --- the tick ----------------------------------------------------------------------------
+    def cycle(self, time_s: float) -> Outgoing:
+        """Estimate, plan, solve; the torque commands of this tick."""
+        if not self.ready:
+            raise ProtocolError("cycle() before every motor and sensor has been heard from")
+        assert self.imu is not None and self.contact is not None
+        started = time.perf_counter()
+        states = [c.state for c in self.clients]
+        joint_q = np.array([s.position_rad for s in states if s is not None])
+        joint_qd = np.array([s.velocity_rad_s for s in states if s is not None])
+        q, v = self.estimator.estimate(
+            joint_q,
+            joint_qd,
+            self.imu.orientation_wxyz,
+            self.imu.angular_velocity_rad_s,
+            self.brain.stance,
+        )
+        terms = self.brain.robot.compute(q, v)
+        estimated = time.perf_counter()
+        contact = {side: self.contact.contact[i] for side, i in self._contact_index.items()}
+        tau = self.brain.tick(time_s, terms, joint_qd, contact)
+        done = time.perf_counter()
+        qp = self.brain.last_qp_time_s
+        self.times.estimate_s.append(estimated - started)
+        self.times.plan_s.append(done - estimated - qp)
+        self.times.qp_s.append(qp)
+        self._answered.clear()
+        self._imu_fresh = self._contact_fresh = False
+        return [(c.joint.bus, c.torque_frame(float(t))) for c, t in zip(self.clients, tau)]

@@ -1,0 +1,59 @@
+"""An experiment file: what `hil run` runs. Every key is optional; unknown keys are errors.
+
+wiring: ../robots/rabbit_wiring.yaml   # relative to this file
+mode: lockstep                         # or realtime
+bus: {kind: udp_multicast}             # virtual | udp_multicast | socketcan, + channels
+sensor_bus: can0                       # where the IMU and contact nodes sit (default: first)
+walk:
+  controller: clf
+  speed_m_s: 0.25
+  duration_s: 20
+  speed_profile: [{time_s: 8, speed_m_s: 0.5}]
+"""
+
+from pathlib import Path
+from typing import Literal
+
+from pydantic import BaseModel, ConfigDict, Field
+
+from hil.bus import BusConfig
+from hil.walk_run import WalkConfig
+from hil.wiring import Wiring, load_wiring
+from motor_models.config_io import load_model
+from motor_models.errors import ConfigError
+
+DEFAULT_WIRING = Path(__file__).parents[1] / "configs" / "robots" / "rabbit_wiring.yaml"
+Mode = Literal["lockstep", "realtime"]
+
+
+class Experiment(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+    wiring: Path = DEFAULT_WIRING
+    mode: Mode = "lockstep"
+    bus: BusConfig = BusConfig()
+    sensor_bus: str | None = None
+    walk: WalkConfig = WalkConfig()
+    peer_timeout_s: float = Field(2.0, gt=0)
+    """Lock-step: how long a node waits for its peer's frames before declaring it lost."""
+    startup_timeout_s: float = Field(60.0, gt=0)
+    """How long a node waits for its peer's first frames (process start, imports, setup)."""
+
+    def load_wiring(self) -> Wiring:
+        wiring = load_wiring(self.wiring)
+        if self.sensor_bus is not None and self.sensor_bus not in wiring.buses:
+            raise ConfigError(
+                f"sensor_bus {self.sensor_bus!r} is not a bus of {self.wiring} "
+                f"(buses: {', '.join(wiring.buses)})"
+            )
+        return wiring
+
+    def sensor_bus_of(self, wiring: Wiring) -> str:
+        return self.sensor_bus or wiring.buses[0]
+
+
+def load_experiment(path: Path) -> Experiment:
+    experiment = load_model(Experiment, path)
+    if not experiment.wiring.is_absolute() and "wiring" in experiment.model_fields_set:
+        experiment = experiment.model_copy(update={"wiring": path.parent / experiment.wiring})
+    return experiment

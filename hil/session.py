@@ -1,0 +1,344 @@
+"""One HIL run: the rig and the controller started, watched and stopped.
+
+Where they run depends on the bus: over udp_multicast or socketcan each is its own process
+(spawned, not forked: a fresh interpreter, no inherited MuJoCo or solver state); over
+python-can's virtual bus, which exists inside one process, they share it: lock-step ticks
+interleaved in one thread, real time as two threads. Either way they talk only CAN. The
+supervisor hands each its config, shares a stop flag (set by the rig when the robot falls, or by
+Ctrl-C) and collects their reports; it never relays frames.
+
+If the controller dies, nothing tells the drivers but the silence: their command timeout zeroes
+the torques, the rig (lock-step) notices the lost peer and steps on until they have.
+"""
+
+import multiprocessing as mp
+import queue
+import threading
+import time
+import traceback
+import uuid
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from multiprocessing.process import BaseProcess
+from typing import Any
+
+from hil.bus import BusConfig, BusPort, open_ports
+from hil.can_log import CanLog
+from hil.controller_node import ControllerNode
+from hil.errors import HilError, PeerLost
+from hil.experiment import Experiment
+from hil.node_loops import (
+    ControllerReport,
+    ControllerSide,
+    RigReport,
+    RigSide,
+    StopFlag,
+    in_process_lockstep,
+)
+from hil.rig import Rig
+
+FREE_RUN_AFTER_LOSS_S = 0.1
+"""Lock-step rig: simulated time stepped without commands once the controller is lost."""
+REALTIME_MARGIN_TICKS = 500
+"""Real-time rig: ticks it runs past the controller's last, for its closing frames."""
+JOIN_TIMEOUT_S = 10.0
+
+
+@dataclass
+class HilResult:
+    experiment: Experiment
+    bus: BusConfig
+    """The bus as resolved (channels, port)."""
+    rig: RigReport | None
+    controller: ControllerReport | None
+    errors: dict[str, str]
+    """Per node, what went wrong (empty when the run completed)."""
+    wall_s: float
+    interrupted: bool = False
+
+    @property
+    def fell(self) -> bool:
+        return self.rig is not None and self.rig.fall_reason is not None
+
+    @property
+    def ok(self) -> bool:
+        return not self.errors and not self.fell and not self.interrupted
+
+
+def _n_ticks(experiment: Experiment) -> int:
+    return round(experiment.walk.duration_s / experiment.walk.dt_s)
+
+
+def _rig_side(
+    experiment: Experiment, ports: dict[str, BusPort], stop: StopFlag, beat: Any
+) -> RigSide:
+    wiring = experiment.load_wiring()
+    rig = Rig(wiring, experiment.walk, experiment.sensor_bus_of(wiring))
+    return RigSide(rig, ports, stop, beat)
+
+
+def _controller_side(
+    experiment: Experiment,
+    ports: dict[str, BusPort],
+    stop: StopFlag,
+    beat: Any,
+    can_log: str | None,
+    options: dict[str, Any],
+) -> ControllerSide:
+    wiring = experiment.load_wiring()
+    node = ControllerNode(wiring, experiment.walk, experiment.sensor_bus_of(wiring), **options)
+    log = CanLog(Path(can_log)) if can_log else None
+    return ControllerSide(node, ports, stop, log, beat)
+
+
+def run_rig(side: RigSide, experiment: Experiment) -> RigReport:
+    """The rig's whole run, in its mode; a lost controller is recorded, not raised."""
+    n = _n_ticks(experiment)
+    try:
+        if experiment.mode == "lockstep":
+            for k in range(n):
+                timeout = experiment.startup_timeout_s if k == 0 else experiment.peer_timeout_s
+                side.lockstep_tick(timeout)
+                if side.stop.is_set():
+                    break
+            side.closing()
+        else:
+            side.realtime(n, experiment.startup_timeout_s, REALTIME_MARGIN_TICKS)
+    except PeerLost as exc:
+        side.error = str(exc)
+        side.free_run(FREE_RUN_AFTER_LOSS_S)
+    return side.report()
+
+
+def run_controller(side: ControllerSide, experiment: Experiment) -> ControllerReport:
+    """The controller's whole run; stop frames go out on every exit path."""
+    n = _n_ticks(experiment)
+    side.start()
+    try:
+        if experiment.mode == "lockstep":
+            for k in range(n):
+                timeout = experiment.startup_timeout_s if k == 0 else experiment.peer_timeout_s
+                if not side.lockstep_tick(timeout):
+                    break
+        else:
+            side.realtime(n, experiment.startup_timeout_s)
+    except HilError as exc:
+        side.error = str(exc)
+    finally:
+        side.close(side.ticks * experiment.walk.dt_s)
+    return side.report()
+
+
+# --- processes ---------------------------------------------------------------------------------
+def _node_process(
+    role: str,
+    experiment_json: str,
+    bus_json: str,
+    results: Any,
+    stop: Any,
+    rig_ready: Any,
+    beat: Any,
+    can_log: str | None,
+    options: dict[str, Any],
+) -> None:
+    """A spawned node: open its ports, run, put ("report"|"error", role, payload) on `results`."""
+    try:
+        experiment = Experiment.model_validate_json(experiment_json)
+        ports = open_ports(BusConfig.model_validate_json(bus_json), role)
+
+        def heartbeat(tick: int) -> None:
+            beat.value = tick
+
+        try:
+            if role == "rig":
+                rig = _rig_side(experiment, ports, stop, heartbeat)
+                rig_ready.set()
+                results.put(("report", role, run_rig(rig, experiment)))
+            else:
+                controller = _controller_side(experiment, ports, stop, heartbeat, can_log, options)
+                if not rig_ready.wait(experiment.startup_timeout_s):
+                    raise PeerLost("the rig process never came up")
+                results.put(("report", role, run_controller(controller, experiment)))
+        finally:
+            for port in ports.values():
+                port.close()
+    except KeyboardInterrupt:
+        results.put(("error", role, "interrupted (Ctrl-C)"))
+    except Exception as exc:  # reported to the supervisor, which exits non-zero
+        detail = traceback.format_exc(limit=6)
+        results.put(("error", role, f"{type(exc).__name__}: {exc}\n{detail}"))
+
+
+class HilSession:
+    """Start with `start()`, then `wait()` for the result; `processes` are the spawned nodes
+    (empty on the virtual bus)."""
+
+    def __init__(
+        self,
+        experiment: Experiment,
+        can_log: str | None = None,
+        progress: Callable[[int, int], None] | None = None,
+        **controller_options: Any,
+    ) -> None:
+        self.experiment = experiment
+        wiring = experiment.load_wiring()
+        self.bus = experiment.bus.resolved(wiring.buses, f"hil-{uuid.uuid4().hex[:8]}")
+        self.can_log = can_log
+        self.progress = progress
+        self.options = controller_options
+        self.processes: dict[str, BaseProcess] = {}
+        self._started = 0.0
+
+    # --- in one process (virtual bus) --------------------------------------------------------
+    def _run_in_process(self) -> HilResult:
+        experiment = self.experiment
+        stop = threading.Event()
+        rig_ports = open_ports(self.bus, "rig")
+        controller_ports = open_ports(self.bus, "controller")
+        beats = {"rig": 0, "controller": 0}
+
+        def beat_of(role: str) -> Callable[[int], None]:
+            def beat(tick: int) -> None:
+                beats[role] = tick
+                if self.progress is not None and role == "controller":
+                    self.progress(tick, _n_ticks(experiment))
+
+            return beat
+
+        errors: dict[str, str] = {}
+        reports: dict[str, Any] = {}
+        interrupted = False
+        try:
+            rig = _rig_side(experiment, rig_ports, stop, beat_of("rig"))
+            controller = _controller_side(
+                experiment,
+                controller_ports,
+                stop,
+                beat_of("controller"),
+                self.can_log,
+                self.options,
+            )
+            if experiment.mode == "lockstep":
+                try:
+                    in_process_lockstep(rig, controller, _n_ticks(experiment))
+                except HilError as exc:
+                    errors["run"] = str(exc)
+                reports = {"rig": rig.report(), "controller": controller.report()}
+            else:
+                reports = self._threads(rig, controller, errors)
+        except KeyboardInterrupt:
+            interrupted = True
+            stop.set()
+        finally:
+            for port in [*rig_ports.values(), *controller_ports.values()]:
+                port.close()
+        return self._result(reports, errors, interrupted)
+
+    def _threads(
+        self, rig: RigSide, controller: ControllerSide, errors: dict[str, str]
+    ) -> dict[str, Any]:
+        reports: dict[str, Any] = {}
+
+        def run(role: str, body: Callable[[], Any]) -> None:
+            try:
+                reports[role] = body()
+            except Exception as exc:  # surfaced in the result
+                errors[role] = f"{type(exc).__name__}: {exc}"
+                rig.stop.set()
+
+        threads = [
+            threading.Thread(target=run, args=("rig", lambda: run_rig(rig, self.experiment))),
+            threading.Thread(
+                target=run, args=("controller", lambda: run_controller(controller, self.experiment))
+            ),
+        ]
+        for thread in threads:
+            thread.start()
+        for thread in threads:
+            thread.join()
+        return reports
+
+    # --- as processes ------------------------------------------------------------------------
+    def start(self) -> None:
+        """Spawn the two node processes (udp_multicast, socketcan)."""
+        if self.bus.kind == "virtual":
+            raise HilError("the virtual bus runs in one process: call run(), not start()")
+        context = mp.get_context("spawn")
+        self._results = context.Queue()
+        self._stop = context.Event()
+        rig_ready = context.Event()
+        self._beats = {role: context.Value("l", 0) for role in ("rig", "controller")}
+        self._started = time.perf_counter()
+        for role in ("rig", "controller"):
+            process = context.Process(
+                target=_node_process,
+                name=f"hil-{role}",
+                args=(
+                    role,
+                    self.experiment.model_dump_json(),
+                    self.bus.model_dump_json(),
+                    self._results,
+                    self._stop,
+                    rig_ready,
+                    self._beats[role],
+                    self.can_log,
+                    self.options,
+                ),
+            )
+            process.start()
+            self.processes[role] = process
+
+    def wait(self) -> HilResult:
+        """Collect both reports, watching health: a node that dies without one is reported by
+        its exit code; Ctrl-C sets the stop flag, then waits for both to close."""
+        reports: dict[str, Any] = {}
+        errors: dict[str, str] = {}
+        interrupted = False
+        n = _n_ticks(self.experiment)
+        while len(reports) + len(errors) < 2:
+            try:
+                kind, role, payload = self._results.get(timeout=0.5)
+                (reports if kind == "report" else errors)[role] = payload
+                if kind == "error":
+                    self._stop.set()
+            except queue.Empty:
+                for role, process in self.processes.items():
+                    if role not in reports and role not in errors and not process.is_alive():
+                        time.sleep(0.2)  # a report put just before exit may still be in flight
+                        if self._results.empty():
+                            errors[role] = f"{role} process died (exit code {process.exitcode})"
+                if self.progress is not None:
+                    self.progress(int(self._beats["controller"].value), n)
+            except KeyboardInterrupt:
+                interrupted = True
+                self._stop.set()
+        for process in self.processes.values():
+            process.join(JOIN_TIMEOUT_S)
+            if process.is_alive():
+                process.terminate()
+        return self._result(reports, errors, interrupted)
+
+    def run(self) -> HilResult:
+        if self.bus.kind == "virtual":
+            self._started = time.perf_counter()
+            return self._run_in_process()
+        self.start()
+        return self.wait()
+
+    def _result(
+        self, reports: dict[str, Any], errors: dict[str, str], interrupted: bool
+    ) -> HilResult:
+        rig, controller = reports.get("rig"), reports.get("controller")
+        for role, report in (("rig", rig), ("controller", controller)):
+            if report is not None and report.error:
+                errors.setdefault(role, report.error)
+        return HilResult(
+            self.experiment,
+            self.bus,
+            rig,
+            controller,
+            errors,
+            time.perf_counter() - self._started,
+            interrupted,
+        )

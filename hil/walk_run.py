@@ -1,0 +1,125 @@
+"""A walking run's settings (part of an experiment file) and its per-tick log, shared by the
+direct loop and the HIL path."""
+
+from dataclasses import dataclass, field
+from typing import Literal
+
+import numpy as np
+from numpy.typing import NDArray
+from pydantic import BaseModel, ConfigDict, Field, model_validator
+
+from controller.gait import GaitParams, StepEvent
+from controller.walking import OUTPUT_NAMES
+
+FloatArray = NDArray[np.float64]
+
+
+class Push(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+    time_s: float = Field(ge=0)
+    force_n: float
+    """Horizontal, +x forward."""
+    duration_s: float = Field(0.1, gt=0)
+    body: str = "torso"
+
+
+class SpeedStep(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+    time_s: float = Field(ge=0)
+    speed_m_s: float = Field(ge=-1.5, le=1.5)
+
+
+class WalkConfig(BaseModel):
+    """One walking run (the part of an experiment file the direct loop needs)."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+    controller: Literal["clf", "tsc"] = "tsc"
+    speed_m_s: float = Field(0.5, ge=-1.5, le=1.5)
+    duration_s: float = Field(10.0, gt=0)
+    hold_s: float = Field(0.3, ge=0)
+    dt_s: float = Field(0.001, gt=0, le=0.005)
+    gait: GaitParams = GaitParams()
+    pushes: list[Push] = Field(default_factory=list)
+    speed_profile: list[SpeedStep] = Field(default_factory=list)
+    """Target-speed changes after the start; before the first, `speed_m_s`."""
+    standby_kp_nm_per_rad: float = 400.0
+    standby_kd_nm_s_per_rad: float = 40.0
+
+    @model_validator(mode="after")
+    def _profile_in_time_order(self) -> "WalkConfig":
+        times = [p.time_s for p in self.speed_profile]
+        if times != sorted(times):
+            raise ValueError(f"speed_profile times must increase, got {times}")
+        return self
+
+    def target_speed_m_s(self, time_s: float) -> float:
+        """The target at `time_s`: the last profile step at or before it, else `speed_m_s`."""
+        speed = self.speed_m_s
+        for step in self.speed_profile:
+            if step.time_s > time_s:
+                break
+            speed = step.speed_m_s
+        return speed
+
+
+@dataclass
+class WalkLog:
+    """Per-tick arrays and step events of one run."""
+
+    config: WalkConfig
+    time_s: FloatArray
+    stance: NDArray[np.int8]
+    """0 left, 1 right, −1 held."""
+    speed_command_m_s: FloatArray
+    com_x_m: FloatArray
+    com_velocity_x_m_s: FloatArray
+    stance_foot_x_m: FloatArray
+    joint_velocity_rad_s: FloatArray
+    torque_nm: FloatArray
+    torque_lower_nm: FloatArray
+    torque_upper_nm: FloatArray
+    outputs: FloatArray
+    desired: FloatArray
+    clf_value: FloatArray
+    relaxation: FloatArray
+    qp_success: NDArray[np.bool_]
+    controller_time_s: FloatArray
+    events: list[StepEvent] = field(default_factory=list)
+    fall_reason: str | None = None
+    fall_time_s: float | None = None
+
+    @property
+    def walking(self) -> NDArray[np.bool_]:
+        return self.stance >= 0
+
+    def mean_speed_m_s(self, settle_s: float = 2.0) -> float:
+        """Average forward speed after the commanded speed has ramped up and `settle_s` more."""
+        ramp = abs(self.config.speed_m_s) / self.config.gait.acceleration_m_s2
+        start = self.config.hold_s + ramp + settle_s
+        mask = self.time_s >= start
+        if mask.sum() < 2:
+            return float("nan")
+        t, x = self.time_s[mask], self.com_x_m[mask]
+        return float((x[-1] - x[0]) / (t[-1] - t[0]))
+
+    def tracking_rms(self) -> dict[str, float]:
+        error = (self.outputs - self.desired)[self.walking]
+        return {
+            name: float(np.sqrt(np.mean(error[:, i] ** 2))) for i, name in enumerate(OUTPUT_NAMES)
+        }
+
+    def envelope_binding_fraction(self, tolerance_nm: float = 1e-6) -> float:
+        """Fraction of walking ticks where some joint's torque sits on its speed-dependent bound."""
+        w = self.walking
+        at_bound = (np.abs(self.torque_nm - self.torque_upper_nm) < tolerance_nm) | (
+            np.abs(self.torque_nm - self.torque_lower_nm) < tolerance_nm
+        )
+        return float(np.mean(np.any(at_bound[w], axis=1))) if w.any() else 0.0
+
+    def torque_violation_nm(self) -> float:
+        """Largest excursion of any torque beyond its bound (0 when always inside)."""
+        over = np.maximum(
+            self.torque_nm - self.torque_upper_nm, self.torque_lower_nm - self.torque_nm
+        )
+        return float(max(0.0, over.max(initial=0.0)))
