@@ -7,16 +7,19 @@ encoders; the root joint's coordinates q_b (joint 1 of the model: a free flyer, 
 composite [slide x, slide z, hinge pitch] of RABBIT) solve, by Gauss–Newton from the previous
 estimate,
 
-    min ‖r(q_b)‖²    r = [ log3(R_m R_imu(q)ᵀ) ;  p_s − p_s(q) ]          (3 + 3)
-    δ = lstsq([J_ω,b ; J_s,b], r)    q_b ← q_b ⊕ δ
+    min ‖r(q_b)‖²    r = [ log3(R_m R_imu(q)ᵀ) ;  p_s − p_foot(q) ]          (3 + 3)
+    δ = argmin ‖[J_ω,b ; J_s,b] δ − r‖    q_b ← q_b ⊕ δ
 
 J_ω is the IMU frame's angular Jacobian, J_s the stance foot's linear one, both
 LOCAL_WORLD_ALIGNED and split into base (b) and joint (j) columns. So the orientation error is
-taken in world: R(q ⊕ δ) ≈ exp([J_ω δ]×) R(q), and log3(R_m Rᵀ) = R log3(Rᵀ R_m). lstsq gives
-the minimum-norm step where rows are structurally zero (roll and yaw of a planar base). The base
-velocity solves the same Jacobians' rates, the stance foot being still:
+taken in world: R(q ⊕ δ) ≈ exp([J_ω δ]×) R(q), and log3(R_m Rᵀ) = R log3(Rᵀ R_m). Rows that are
+structurally zero (roll and yaw of a planar base) leave the stacked system of full column rank;
+it is solved by least squares (see `least_squares`). The base velocity solves the same
+Jacobians' rates, the stance foot being still:
 
     [J_ω,b ; J_s,b] v_b = [R_m ω_gyro − J_ω,j q̇_j ; −J_s,j q̇_j]
+
+with the Jacobians of the last Gauss–Newton iterate (within the step tolerance of q).
 
 The stance point p_s: on the first call (or after `reset`) the base's horizontal coordinates
 are those of the neutral configuration (the origin is where the robot started) and the stance
@@ -28,11 +31,13 @@ the ground is taken as flat and level. The foot is a point contact: slip breaks 
 Pure and I/O-free: it never reads a simulator.
 """
 
+import math
 from collections.abc import Mapping
 
 import numpy as np
 import pinocchio as pin
 from numpy.typing import ArrayLike, NDArray
+from scipy.linalg import lapack
 
 from controller.robot_model import RobotModel
 from motor_models.errors import ConfigError, HilError
@@ -42,8 +47,12 @@ _WORLD_ALIGNED = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 ROOT_JOINT_ID = 1
 """The floating base is joint 1 of the Pinocchio model."""
 MAX_ITERATIONS = 5
-STEP_TOLERANCE = 1e-10
-"""Gauss–Newton stops when ‖δ‖ (tangent space of the root joint) falls below this."""
+STEP_TOLERANCE = 1e-6
+"""Gauss–Newton stops after a step smaller than this (tangent space of the root joint): it
+converges quadratically, so the error left after such a step is ~1e-12, far below the
+encoders' 16-bit quantization (~4e-4 rad)."""
+RANK_TOLERANCE = 1e-10
+"""A QR factor whose smallest |R_ii| is below this times its largest counts as rank deficient."""
 QUATERNION_NORM_TOLERANCE = 1e-3
 """An IMU quaternion whose norm is off 1 by more than this is rejected, not normalized."""
 
@@ -78,7 +87,6 @@ class LegOdometry:
         self._data = model.createData()  # own workspace: robot.data stays the controller's
         self._check_joints(robot)
         root = model.joints[ROOT_JOINT_ID]
-        self._base_q = slice(root.idx_q, root.idx_q + root.nq)
         self._base_v = slice(root.idx_v, root.idx_v + root.nv)
         self._joint_q = np.asarray(robot.actuated_q_index, dtype=np.intp)
         self._joint_v = np.asarray(robot.actuated_v_index, dtype=np.intp)
@@ -192,7 +200,7 @@ class LegOdometry:
         system[3:] = foot_jacobian[:3, self._base_v]
         right_side[:3] = imu_rotation @ gyro - imu_jacobian[3:, self._joint_v] @ joint_v
         right_side[3:] = -(foot_jacobian[:3, self._joint_v] @ joint_v)
-        v[self._base_v] = np.linalg.lstsq(system, right_side, rcond=None)[0]
+        v[self._base_v] = least_squares(system, right_side)
 
         self._q, self._stance = q, stance
         return q.copy(), v
@@ -210,7 +218,7 @@ class LegOdometry:
         self, q: FloatArray, imu_rotation: FloatArray, foot_id: int | None
     ) -> FloatArray:
         """Gauss–Newton on the root joint's coordinates; `foot_id` None: orientation rows only.
-        Leaves the Jacobians of the last iterate in place (within STEP_TOLERANCE of q)."""
+        Leaves the Jacobians of the last iterate in place (one step of < STEP_TOLERANCE from q)."""
         model, data = self._model, self._data
         rows = 3 if foot_id is None else 6
         system, residual, tangent = self._system[:rows], self._right_side[:rows], self._tangent
@@ -224,11 +232,11 @@ class LegOdometry:
             if foot_id is not None:
                 residual[3:] = self._stance_position_in_world - data.oMf[foot_id].translation
                 system[3:] = self._foot_jacobian[:3, self._base_v]
-            step = np.linalg.lstsq(system, residual, rcond=None)[0]
+            step = least_squares(system, residual)
             tangent[self._base_v] = step
             q = pin.integrate(model, q, tangent)
             self.iterations = iteration
-            if float(np.linalg.norm(step)) < STEP_TOLERANCE:
+            if math.sqrt(float(step @ step)) < STEP_TOLERANCE:
                 converged = True
                 break
         if not converged:
@@ -245,6 +253,20 @@ class LegOdometry:
         return point
 
 
+def least_squares(system: FloatArray, right_side: FloatArray) -> FloatArray:
+    """x = argmin ‖A x − b‖. LAPACK's QR solver (dgels, ~1.5 µs) when A has full column rank,
+    as the odometry's systems do (np.linalg.lstsq costs ~9 µs of Python wrapping); otherwise
+    np.linalg.lstsq's minimum-norm solution (the orientation-only start of a planar base)."""
+    rows, columns = system.shape
+    if rows >= columns:
+        factor, solution, info = lapack.dgels(system, right_side)
+        diagonal = [abs(d) for d in factor.diagonal().tolist()]
+        if info == 0 and min(diagonal) > RANK_TOLERANCE * max(diagonal):
+            result: FloatArray = solution[:columns]
+            return result
+    return np.asarray(np.linalg.lstsq(system, right_side, rcond=None)[0], dtype=np.float64)
+
+
 def _vector(name: str, value: ArrayLike, size: int) -> FloatArray:
     try:
         array = np.asarray(value, dtype=np.float64)
@@ -252,6 +274,6 @@ def _vector(name: str, value: ArrayLike, size: int) -> FloatArray:
         raise HilError(f"{name} is not a numeric array: {exc}") from exc
     if array.shape != (size,):
         raise HilError(f"{name} must have shape ({size},), got {array.shape}")
-    if not np.all(np.isfinite(array)):
+    if not np.isfinite(array).all():
         raise HilError(f"{name} has non-finite values {array.tolist()}")
     return array

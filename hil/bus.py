@@ -37,8 +37,10 @@ class BusConfig(BaseModel):
     channels: dict[str, str] = Field(default_factory=dict)
     """Logical bus → interface channel. Defaults: virtual `<run>-<bus>`; udp_multicast one group
     239.74.163.(2+i) per bus; socketcan the logical name itself (`can0`)."""
-    udp_port: int | None = Field(None, ge=1024, le=65535)
-    """udp_multicast port; None: a free port picked per run, so parallel runs stay apart."""
+    udp_port: int | None = Field(None, ge=1024, le=65000)
+    """udp_multicast: the first bus's port, the i-th bus uses udp_port + i (a socket bound to a
+    port hears every group joined on it by any socket of the host, so buses on one port would
+    cross-talk). None: a free port picked per run, so parallel runs stay apart."""
 
     def resolved(self, buses: tuple[str, ...], run_id: str) -> "BusConfig":
         """Every logical bus given a channel (and a port for udp_multicast)."""
@@ -82,6 +84,7 @@ class BusPort:
     """One node's connection to one logical bus."""
 
     def __init__(self, name: str, bus: can.BusABC, tag: str | None = None) -> None:
+        """`tag`: udp_multicast only, the sender mark of this node's frames (see module doc)."""
         self.name = name
         self.bus = bus
         self._tag = tag
@@ -130,8 +133,8 @@ def open_ports(config: BusConfig, node: str) -> dict[str, BusPort]:
     """Open every logical bus of a resolved config for one node (`node` names its tag)."""
     ports: dict[str, BusPort] = {}
     try:
-        for name, channel in config.channels.items():
-            ports[name] = _open(config, name, channel, node)
+        for i, (name, channel) in enumerate(config.channels.items()):
+            ports[name] = _open(config, name, channel, node, i)
     except BaseException:
         for port in ports.values():
             port.close()
@@ -139,13 +142,16 @@ def open_ports(config: BusConfig, node: str) -> dict[str, BusPort]:
     return ports
 
 
-def _open(config: BusConfig, name: str, channel: str, node: str) -> BusPort:
+def _open(config: BusConfig, name: str, channel: str, node: str, index: int) -> BusPort:
     try:
         if config.kind == "virtual":
             return BusPort(name, can.Bus(interface="virtual", channel=channel))
         if config.kind == "udp_multicast":
             bus = can.Bus(
-                interface="udp_multicast", channel=channel, port=config.udp_port, fd=False
+                interface="udp_multicast",
+                channel=channel,
+                port=(config.udp_port or 0) + index,
+                fd=False,
             )
             return BusPort(name, bus, tag=f"{node}:{os.getpid()}")
         return BusPort(name, can.Bus(interface="socketcan", channel=channel))

@@ -174,4 +174,5 @@ class ControllerNode:
         self.times.qp_s.append(qp)
         self._answered.clear()
         self._imu_fresh = self._contact_fresh = False
-        return [(c.joint.bus, c.torque_frame(float(t))) for c, t in zip(self.clients, tau)]
+        clients = self.clients
+        return [(c.joint.bus, c.torque_frame(float(t))) for c, t in zip(clients, tau, strict=True)]

@@ -87,7 +87,8 @@ class RigReport:
     last_command_s: float | None
     """Rig time of the last command frame any driver received."""
     all_zero_s: float | None
-    """First rig time after the last command at which every driver's torque was zero."""
+    """First rig time after the last command frame at which every driver's torque was zero
+    (timed out or out of motor mode); None while any still drives."""
     latency_s: np.ndarray
     """Real time: command frame's bus timestamp → the plant step that applies it."""
     stats: LoopStats
@@ -123,10 +124,11 @@ class RigSide:
             if i is not None:
                 self._waiting.discard(i)
                 self.last_command_s = self.rig.time_s
+                self.all_zero_s = None
 
     def _answer_all(self) -> list[tuple[str, can.Message]]:
         """Answer the inbox (drivers step on it), bus by bus; returns what arrived."""
-        arrived = []
+        arrived: list[tuple[str, can.Message]] = []
         for bus, messages in self._inbox.items():
             _send(self.ports, ((bus, r) for r in self.rig.answer(bus, messages)))
             arrived.extend((bus, m) for m in messages)
@@ -136,9 +138,9 @@ class RigSide:
     def _advance(self) -> None:
         rig = self.rig
         rig.advance()
-        if self.last_command_s is not None and self.all_zero_s is None:
-            if all(d.torque_nm == 0.0 and (d.timed_out or not d.active) for d in rig.drivers):
-                self.all_zero_s = rig.time_s
+        quiet = all(d.torque_nm == 0.0 and (d.timed_out or not d.active) for d in rig.drivers)
+        if self.last_command_s is not None and self.all_zero_s is None and quiet:
+            self.all_zero_s = rig.time_s
         if rig.fall_reason:
             self.stop.set()
         if self.beat is not None and rig.tick % 100 == 0:
@@ -223,7 +225,7 @@ class RigSide:
                 "torque_nm": d.torque_nm,
                 **asdict(d.counters),
             }
-            for j, d in zip(rig.wiring.joints, rig.drivers)
+            for j, d in zip(rig.wiring.joints, rig.drivers, strict=True)
         ]
         return RigReport(
             ticks=rig.tick,

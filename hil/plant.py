@@ -215,7 +215,9 @@ class Plant:
         quat = np.empty(4)
         mujoco.mju_mat2Quat(quat, rotation)
         velocity = np.empty(6)
-        mujoco.mj_objectVelocity(self.model, d, kind, ident, velocity, 1)
+        # a body's frame for velocities is XBODY (its frame); BODY would be its inertial frame
+        frame_kind = mujoco.mjtObj.mjOBJ_XBODY if kind == mujoco.mjtObj.mjOBJ_BODY else kind
+        mujoco.mj_objectVelocity(self.model, d, frame_kind, ident, velocity, 1)
         return Measurements(
             time_s=self.time_s,
             joint_position_rad=d.qpos[self._joint_qadr].copy(),

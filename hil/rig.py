@@ -16,9 +16,9 @@ import mujoco
 import numpy as np
 from numpy.typing import NDArray
 
-from hil.walk_run import WalkConfig
 from hil.plant import Measurements, Plant
 from hil.sensor_frames import ContactSample, ImuSample, encode_contact, encode_imu
+from hil.walk_run import WalkConfig
 from hil.walk_setup import fallen, pitch_rad, standing_pose
 from hil.wiring import Wiring, joint_to_motor_position, joint_to_motor_torque
 from motor_models.firmware import DriverFirmware, JointMeasurement, make_firmware
@@ -64,6 +64,7 @@ class Rig:
         self.log = RigLog()
         self.fall_reason: str | None = None
         self.unaddressed = 0
+        self._stepped: set[int] = set()
         """Frames on a motor bus that no driver there is addressed by (sensor frames excepted)."""
 
     @property
@@ -104,6 +105,7 @@ class Rig:
         for i, mine in by_driver.items():
             step = self.drivers[i].step(self.time_s, self._joint_measurement(i), mine)
             replies.extend(step.replies)
+            self._stepped.add(i)
         return replies
 
     def sensor_frames(self) -> list[CanFrame]:
@@ -114,12 +116,16 @@ class Rig:
         return [*encode_imu(imu), encode_contact(contact)]
 
     def advance(self) -> None:
-        """Limit every driver's torque, apply, step the plant one tick."""
+        """Apply every driver's torque and step the plant one tick. A driver that answered a
+        frame this tick has already limited its torque at this tick's measurement; the others
+        step once now, with no frame (their timeout may fire)."""
         t = self.time_s
         tau = np.empty(len(self.drivers))
         for i, driver in enumerate(self.drivers):
-            step = driver.step(t, self._joint_measurement(i))
-            tau[i] = joint_to_motor_torque(self.wiring.joints[i], step.torque_nm)
+            if i not in self._stepped:
+                driver.step(t, self._joint_measurement(i))
+            tau[i] = joint_to_motor_torque(self.wiring.joints[i], driver.torque_nm)
+        self._stepped.clear()
         while self._pushes and self._pushes[0].time_s <= t:
             push = self._pushes.pop(0)
             self.plant.push(push.body, [push.force_n, 0.0, 0.0], push.duration_s)

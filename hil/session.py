@@ -19,8 +19,8 @@ import traceback
 import uuid
 from collections.abc import Callable
 from dataclasses import dataclass
-from pathlib import Path
 from multiprocessing.process import BaseProcess
+from pathlib import Path
 from typing import Any
 
 from hil.bus import BusConfig, BusPort, open_ports
@@ -267,7 +267,7 @@ class HilSession:
         context = mp.get_context("spawn")
         self._results = context.Queue()
         self._stop = context.Event()
-        rig_ready = context.Event()
+        self._rig_ready = context.Event()  # kept: children unpickle it after start() returns
         self._beats = {role: context.Value("l", 0) for role in ("rig", "controller")}
         self._started = time.perf_counter()
         for role in ("rig", "controller"):
@@ -280,7 +280,7 @@ class HilSession:
                     self.bus.model_dump_json(),
                     self._results,
                     self._stop,
-                    rig_ready,
+                    self._rig_ready,
                     self._beats[role],
                     self.can_log,
                     self.options,

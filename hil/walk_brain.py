@@ -110,7 +110,8 @@ class WalkBrain:
             qd=joint_velocity_rad_s,
             tau=tau,
         )
-        return tau
+        torque: FloatArray = tau
+        return torque
 
     def log(self, fall_reason: str | None = None, fall_time_s: float | None = None) -> WalkLog:
         record, planner = self._record, self.walker.planner

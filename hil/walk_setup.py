@@ -12,8 +12,9 @@ from motor_models.envelope import EnvelopeParams, TorqueEnvelope
 FloatArray = NDArray[np.float64]
 FEET = {"left": "left_foot", "right": "right_foot"}
 TORSO_FRAME = "imu"
-RESTING_SINK_M = 0.0041
-"""How far the 1 cm foot spheres sink into the ground at rest under the robot's weight."""
+RESTING_SINK_M = 1.0e-5
+"""How far the 1 cm foot spheres sink into the ground at rest under the robot's weight
+(measured: 9-10 µm with both feet down, the gantry holding, 1 s of joint PD)."""
 FOOT_GROUND_HEIGHT_M = 0.01 - RESTING_SINK_M
 """Height of a foot point (the sphere's centre) resting on flat ground."""
 

@@ -8,7 +8,7 @@ import mujoco
 import numpy as np
 import pytest
 
-from controller.estimation import LegOdometry
+from controller.estimation import LegOdometry, least_squares
 from controller.robot_description import RobotDescription, load_robot_description
 from controller.robot_model import RobotModel
 from hil.plant import Measurements, Plant
@@ -359,3 +359,25 @@ def test_bad_configuration_raises(kwargs: dict[str, Any], message: str) -> None:
 def test_fixed_base_model_has_no_base_to_estimate() -> None:
     with pytest.raises(ConfigError, match=r"joint 1 \('left_hip'\) is actuated"):
         LegOdometry(RobotModel(RABBIT, fix_base=True), TORSO_FRAME, FEET, GROUND_HEIGHT_M)
+
+
+@pytest.mark.parametrize(
+    "zero_rows", [[], [0, 2], [0, 1, 2]], ids=["full", "planar rows", "rank deficient"]
+)
+def test_least_squares_is_lstsq(zero_rows: list[int]) -> None:
+    """The fast QR path and the SVD fallback give np.linalg.lstsq's (minimum-norm) solution."""
+    rng = np.random.default_rng(3)
+    system = rng.normal(size=(6, 3))
+    system[zero_rows] = 0.0
+    if len(zero_rows) == 3:
+        system[:, 2] = system[:, 0] + system[:, 1]  # rank 2
+    right_side = rng.normal(size=6)
+    expected = np.linalg.lstsq(system, right_side, rcond=None)[0]
+    np.testing.assert_allclose(least_squares(system, right_side), expected, rtol=0, atol=1e-12)
+    wide = rng.normal(size=(3, 6))
+    np.testing.assert_allclose(
+        least_squares(wide, right_side[:3]),
+        np.linalg.lstsq(wide, right_side[:3], rcond=None)[0],
+        rtol=0,
+        atol=1e-12,
+    )
