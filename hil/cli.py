@@ -3,6 +3,7 @@
 import click
 
 from hil.motors_cli import motors
+from hil.run_cli import run
 from hil.walk_cli import walk
 from motor_models.errors import HilError
 
@@ -13,6 +14,7 @@ def cli() -> None:
     """Hardware-in-the-loop stack for QP-controlled legged robots."""
 
 
+cli.add_command(run)
 cli.add_command(motors)
 cli.add_command(walk)
 

@@ -17,10 +17,12 @@ from typing import Literal
 from pydantic import BaseModel, ConfigDict, Field
 
 from hil.bus import BusConfig
+from hil.sensor_frames import SENSOR_FRAME_IDS
 from hil.walk_run import WalkConfig
-from hil.wiring import Wiring, load_wiring
+from hil.wiring import WiredJoint, Wiring, load_wiring
 from motor_models.config_io import load_model
 from motor_models.errors import ConfigError
+from motor_models.spec import OdriveProtocol
 
 DEFAULT_WIRING = Path(__file__).parents[1] / "configs" / "robots" / "rabbit_wiring.yaml"
 Mode = Literal["lockstep", "realtime"]
@@ -46,10 +48,33 @@ class Experiment(BaseModel):
                 f"sensor_bus {self.sensor_bus!r} is not a bus of {self.wiring} "
                 f"(buses: {', '.join(wiring.buses)})"
             )
+        _check_sensor_ids(wiring, self.sensor_bus_of(wiring))
         return wiring
 
     def sensor_bus_of(self, wiring: Wiring) -> str:
         return self.sensor_bus or wiring.buses[0]
+
+
+def _motor_frame_ids(joint: WiredJoint) -> range:
+    """The 11-bit ids a motor's frames use: MIT its id and the master id 0; ODrive its node's
+    32 ids (node << 5 | cmd)."""
+    if isinstance(joint.motor.protocol, OdriveProtocol):
+        return range(joint.can_id << 5, (joint.can_id + 1) << 5)
+    return range(joint.can_id, joint.can_id + 1)
+
+
+def _check_sensor_ids(wiring: Wiring, sensor_bus: str) -> None:
+    problems = []
+    for joint in (j for j in wiring.joints if j.bus == sensor_bus):
+        ids = _motor_frame_ids(joint)
+        for sensor_id in sorted(SENSOR_FRAME_IDS):
+            if sensor_id in ids:
+                problems.append(
+                    f"joint {joint.joint!r} ({joint.motor.protocol.kind} id {joint.can_id}) uses "
+                    f"frame id {sensor_id:#05x}, which the sensor nodes send on {sensor_bus!r}"
+                )
+    if problems:
+        raise ConfigError("\n".join(problems))
 
 
 def load_experiment(path: Path) -> Experiment:

@@ -26,6 +26,7 @@ from hil.errors import HilError, PeerLost
 from hil.receiver import Receiver
 from hil.rig import Rig
 from hil.walk_run import WalkLog
+from motor_models.firmware import DriverCounters
 
 SPIN_S = 0.0002
 """The last part of a wait is spun, not slept: Linux oversleeps by 50-100 µs."""
@@ -71,6 +72,23 @@ def _send(ports: dict[str, BusPort], outgoing: Iterable[tuple[str, object]]) -> 
 
 
 # --- the rig -----------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class DriverEnd:
+    """One driver at the end of the run."""
+
+    joint: str
+    bus: str
+    can_id: int
+    active: bool
+    timed_out: bool
+    torque_nm: float
+    counters: DriverCounters
+
+    def total(self, counter: str) -> int:
+        value: int = getattr(self.counters, counter)
+        return value
+
+
 @dataclass
 class RigReport:
     ticks: int
@@ -81,8 +99,7 @@ class RigReport:
     joint_velocity_rad_s: np.ndarray
     fall_reason: str | None
     fall_time_s: float | None
-    drivers: list[dict[str, object]]
-    """Per driver: joint, counters, active, timed_out, torque_nm at the end."""
+    drivers: list[DriverEnd]
     unaddressed: int
     last_command_s: float | None
     """Rig time of the last command frame any driver received."""
@@ -216,15 +233,7 @@ class RigSide:
     def report(self) -> RigReport:
         rig, log = self.rig, self.rig.log
         drivers = [
-            {
-                "joint": j.joint,
-                "bus": j.bus,
-                "can_id": j.can_id,
-                "active": d.active,
-                "timed_out": d.timed_out,
-                "torque_nm": d.torque_nm,
-                **asdict(d.counters),
-            }
+            DriverEnd(j.joint, j.bus, j.can_id, d.active, d.timed_out, d.torque_nm, d.counters)
             for j, d in zip(rig.wiring.joints, rig.drivers, strict=True)
         ]
         return RigReport(

@@ -63,6 +63,19 @@ class WalkConfig(BaseModel):
         return speed
 
 
+def mean_speed_m_s(
+    config: WalkConfig, time_s: FloatArray, com_x_m: FloatArray, settle_s: float = 2.0
+) -> float:
+    """Average forward COM speed after the commanded speed has ramped up and `settle_s` more
+    (NaN when the run is shorter)."""
+    ramp = abs(config.speed_m_s) / config.gait.acceleration_m_s2
+    mask = time_s >= config.hold_s + ramp + settle_s
+    if mask.sum() < 2:
+        return float("nan")
+    t, x = time_s[mask], com_x_m[mask]
+    return float((x[-1] - x[0]) / (t[-1] - t[0]))
+
+
 @dataclass
 class WalkLog:
     """Per-tick arrays and step events of one run."""
@@ -94,14 +107,7 @@ class WalkLog:
         return self.stance >= 0
 
     def mean_speed_m_s(self, settle_s: float = 2.0) -> float:
-        """Average forward speed after the commanded speed has ramped up and `settle_s` more."""
-        ramp = abs(self.config.speed_m_s) / self.config.gait.acceleration_m_s2
-        start = self.config.hold_s + ramp + settle_s
-        mask = self.time_s >= start
-        if mask.sum() < 2:
-            return float("nan")
-        t, x = self.time_s[mask], self.com_x_m[mask]
-        return float((x[-1] - x[0]) / (t[-1] - t[0]))
+        return mean_speed_m_s(self.config, self.time_s, self.com_x_m, settle_s)
 
     def tracking_rms(self) -> dict[str, float]:
         error = (self.outputs - self.desired)[self.walking]

@@ -1,0 +1,129 @@
+"""`hil run`: the main job. The walker walks while its controller sees it only through CAN."""
+
+import sys
+from pathlib import Path
+
+import click
+
+from hil.bus import BusConfig
+from hil.direct import run_direct
+from hil.experiment import Experiment, load_experiment
+from hil.run_summary import comparison_rows, format_table, summary_rows
+from hil.session import HilSession
+from motor_models.config_io import validate
+
+
+@click.command("run")
+@click.argument(
+    "experiment_file",
+    required=False,
+    type=click.Path(exists=True, dir_okay=False, path_type=Path),
+)
+@click.option(
+    "--bus",
+    type=click.Choice(["virtual", "udp_multicast", "socketcan"]),
+    help="CAN transport [default: the experiment's, else virtual: in one process, no root].",
+)
+@click.option(
+    "--channel",
+    "channels",
+    multiple=True,
+    metavar="BUS=CHANNEL",
+    help="Map a wiring bus to an interface channel, e.g. can0=vcan0 (repeatable).",
+)
+@click.option("--mode", type=click.Choice(["lockstep", "realtime"]), help="[default: lockstep]")
+@click.option("--controller", type=click.Choice(["clf", "tsc"]), help="[default: tsc]")
+@click.option("--duration", "duration_s", type=float, help="Simulated seconds [default: 10].")
+@click.option("--speed", "speed_m_s", type=float, help="Target speed, m/s [default: 0.5].")
+@click.option(
+    "--can-log",
+    type=click.Path(dir_okay=False, path_type=Path),
+    help="Write every frame the controller sent and received, candump log format.",
+)
+@click.option(
+    "--compare", is_flag=True, help="Also run the direct loop on the same scenario and compare."
+)
+def run(
+    experiment_file: Path | None,
+    bus: str | None,
+    channels: tuple[str, ...],
+    mode: str | None,
+    controller: str | None,
+    duration_s: float | None,
+    speed_m_s: float | None,
+    can_log: Path | None,
+    compare: bool,
+) -> None:
+    """Run a HIL experiment: the rig (MuJoCo plant, emulated motor drivers, IMU and contact
+    nodes) and the QP controller as separate nodes talking only CAN. With no file: the
+    five-link walker walks 10 s at 0.5 m/s, lock-step, on the virtual bus. Exits 1 if the
+    robot fell or the run failed."""
+    experiment = load_experiment(experiment_file) if experiment_file else Experiment()
+    experiment = _with_options(experiment, bus, channels, mode, controller, duration_s, speed_m_s)
+    session = HilSession(experiment, can_log=str(can_log) if can_log else None)
+    click.echo(
+        f"bus: {session.bus.kind} ({', '.join(session.bus.channels.values())}), "
+        f"mode: {experiment.mode}",
+        err=True,
+    )
+    with click.progressbar(length=100, label="running", file=sys.stderr) as bar:
+        shown = [0]
+
+        def progress(tick: int, n_ticks: int) -> None:
+            step = int(100 * tick / n_ticks) - shown[0]
+            if step > 0:
+                bar.update(step)
+                shown[0] += step
+
+        session.progress = progress
+        result = session.run()
+    click.echo(format_table(summary_rows(result)))
+    if can_log and result.controller is not None:
+        click.echo(f"wrote {can_log}")
+    if compare:
+        wiring = experiment.load_wiring()
+        direct = run_direct(wiring.description, wiring, experiment.walk)
+        click.echo("\nHIL vs direct loop (same scenario):")
+        click.echo(format_table(comparison_rows(result, direct)))
+    for role, error in result.errors.items():
+        click.echo(f"{role}: {error}", err=True)
+    if not result.ok:
+        raise SystemExit(130 if result.interrupted else 1)
+
+
+def _with_options(
+    experiment: Experiment,
+    bus: str | None,
+    channels: tuple[str, ...],
+    mode: str | None,
+    controller: str | None,
+    duration_s: float | None,
+    speed_m_s: float | None,
+) -> Experiment:
+    """The experiment with the command line's options on top (only those given)."""
+    walk_changes = {
+        k: v
+        for k, v in (
+            ("controller", controller),
+            ("duration_s", duration_s),
+            ("speed_m_s", speed_m_s),
+        )
+        if v is not None
+    }
+    bus_config = experiment.bus
+    if bus is not None:
+        bus_config = BusConfig(kind=bus)
+    if channels:
+        mapping = dict(bus_config.channels)
+        for item in channels:
+            name, sep, channel = item.partition("=")
+            if not sep or not name or not channel:
+                raise click.BadParameter(f"{item!r}: expected BUS=CHANNEL, e.g. can0=vcan0")
+            mapping[name] = channel
+        bus_config = bus_config.model_copy(update={"channels": mapping})
+    data = experiment.model_dump()
+    data["walk"].update(walk_changes)
+    data["bus"] = bus_config.model_dump()
+    if mode is not None:
+        data["mode"] = mode
+    return validate(Experiment, data, "hil run options")
