@@ -1,0 +1,125 @@
+"""End to end: the walker walks 10 s at 0.5 m/s through the HIL path (lock-step), over the
+virtual bus (one process) and over udp_multicast (two spawned processes), with each controller;
+the frame logs are bit-identical across transports and decode to commands inside the envelope;
+the HIL run is compared with the direct loop."""
+
+from pathlib import Path
+
+import can
+import numpy as np
+import pytest
+
+from hil.direct import run_direct
+from hil.experiment import Experiment
+from hil.run_summary import comparison_rows, distance_m, hil_mean_speed_m_s
+from hil.session import HilResult, HilSession
+from hil.walk_run import WalkConfig, WalkLog
+from motor_models.envelope import TorqueEnvelope
+from motor_models.protocols.mit import MitCodec, parse_special
+from motor_models.spec import MitProtocol
+from motor_models.thermal import derating
+
+SPEED_M_S = 0.5
+
+
+def _experiment(kind: str, controller: str) -> Experiment:
+    walk = WalkConfig(controller=controller, speed_m_s=SPEED_M_S, duration_s=10.0)
+    return Experiment(bus={"kind": kind}, walk=walk)
+
+
+@pytest.fixture(scope="module", params=["tsc", "clf"])
+def runs(
+    request: pytest.FixtureRequest, tmp_path_factory: pytest.TempPathFactory
+) -> dict[str, object]:
+    """One controller's 10 s walk over both transports, with frame logs, and its direct loop."""
+    controller = request.param
+    out = tmp_path_factory.mktemp(controller)
+    results: dict[str, object] = {}
+    for kind in ("virtual", "udp_multicast"):
+        log = out / f"{kind}.log"
+        results[kind] = HilSession(_experiment(kind, controller), can_log=str(log)).run()
+        results[f"{kind}_log"] = log
+    experiment = _experiment("virtual", controller)
+    wiring = experiment.load_wiring()
+    results["direct"] = run_direct(wiring.description, wiring, experiment.walk)
+    results["wiring"] = wiring
+    return results
+
+
+@pytest.mark.parametrize("kind", ["virtual", "udp_multicast"])
+def test_walks_through_the_hil_path(runs: dict[str, object], kind: str) -> None:
+    result = runs[kind]
+    assert isinstance(result, HilResult)
+    assert result.ok, (result.errors, result.rig and result.rig.fall_reason)
+    assert result.rig is not None and result.controller is not None
+    assert result.rig.ticks == 10_000 and result.controller.ticks == 10_000
+    assert hil_mean_speed_m_s(result) == pytest.approx(SPEED_M_S, abs=0.1)
+    assert distance_m(result) > 3.0
+    counters = result.controller.counters
+    assert counters["malformed"] == 0 and counters["unknown"] == 0
+    assert counters["driver_faults"] == 0
+    for driver in result.rig.drivers:
+        assert driver.counters.commands == 10_000
+        assert driver.counters.timeouts == 0 and driver.counters.malformed == 0
+        assert not driver.active, f"{driver.joint} still in motor mode after the run"
+
+
+def test_hil_run_is_close_to_the_direct_loop(runs: dict[str, object]) -> None:
+    """Quantization, estimation and one tick of delay are all that differ."""
+    result, direct = runs["virtual"], runs["direct"]
+    assert isinstance(result, HilResult) and isinstance(direct, WalkLog)
+    assert direct.fall_reason is None
+    rows = dict(comparison_rows(result, direct))
+    print("\n".join(f"{k}: {v}" for k, v in rows.items()))
+    assert hil_mean_speed_m_s(result) == pytest.approx(direct.mean_speed_m_s(), abs=0.05)
+    assert result.controller is not None
+    hil_rms = result.controller.walk.tracking_rms()
+    for name, value in direct.tracking_rms().items():
+        assert hil_rms[name] < 2.0 * value + 0.005, name
+
+
+def test_frame_logs_are_bit_identical_across_transports(runs: dict[str, object]) -> None:
+    virtual, udp = runs["virtual_log"], runs["udp_multicast_log"]
+    assert isinstance(virtual, Path) and isinstance(udp, Path)
+    text = virtual.read_bytes()
+    assert len(text.splitlines()) > 100_000
+    assert text == udp.read_bytes()
+
+
+def test_logged_commands_stay_inside_the_envelope_at_the_replied_speeds(
+    runs: dict[str, object],
+) -> None:
+    """Decode the candump log frame by frame: each torque command against the envelope at the
+    speed (and temperature) its motor's latest reply reported."""
+    log = runs["virtual_log"]
+    assert isinstance(log, Path)
+    wiring = runs["wiring"]
+    motors = {(j.bus, j.can_id): j.motor for j in wiring.joints}  # type: ignore[attr-defined]
+    codecs = {key: MitCodec(m.protocol) for key, m in motors.items()}
+    envelopes = {key: TorqueEnvelope([m.envelope]) for key, m in motors.items()}
+    replied: dict[tuple[str, int], tuple[float, float]] = {}
+    checked = 0
+    worst = -np.inf
+    for message in can.LogReader(str(log)):
+        key = (message.channel, message.arbitration_id)
+        if message.is_rx:
+            if message.arbitration_id == 0:  # MIT replies come on the master id
+                key = (message.channel, message.data[0])
+                reply = codecs[key].decode_reply(message.data)
+                replied[key] = (reply.velocity_rad_s, float(reply.temperature_c or 25.0))
+            continue
+        if parse_special(message.data) is not None or key not in replied:
+            continue
+        command = codecs[key].decode_command(message.data)
+        omega, temperature = replied[key]
+        thermal = motors[key].thermal
+        scale = derating([thermal], [temperature]) if thermal is not None else None
+        lower, upper = envelopes[key].bounds([omega], scale)
+        assert isinstance(motors[key].protocol, MitProtocol)
+        tolerance = 0.25  # 12-bit torque (0.05 N·m) and speed (0.01 rad/s × 15 N·m·s/rad)
+        excess = max(command.torque_nm - upper[0], lower[0] - command.torque_nm)
+        worst = max(worst, excess)
+        assert excess <= tolerance, (message, command, omega, lower, upper)
+        checked += 1
+    assert checked >= 4 * 9_000
+    print(f"checked {checked} commands; worst excess over the envelope {worst:.3f} N·m")
