@@ -16,6 +16,7 @@ from numpy.typing import NDArray
 from controller.estimation import LegOdometry
 from hil.motor_client import MitClient
 from hil.sensor_frames import (
+    SENSOR_FRAME_IDS,
     ContactSample,
     ImuAssembler,
     ImuOrientation,
@@ -105,7 +106,7 @@ class ControllerNode:
                     self.counters.driver_faults += 1
                     self.counters.last_error = f"{client.joint.joint}: driver fault {state.error}"
                 return
-        if bus == self.sensor_bus:
+        if bus == self.sensor_bus and frame.arbitration_id in SENSOR_FRAME_IDS:
             self._sensor(bus, frame)
             return
         self.counters.unknown += 1

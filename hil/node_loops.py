@@ -154,10 +154,11 @@ class RigSide:
 
     def _advance(self) -> None:
         rig = self.rig
+        applied_s = rig.time_s  # the torques of this step act from here on
         rig.advance()
         quiet = all(d.torque_nm == 0.0 and (d.timed_out or not d.active) for d in rig.drivers)
         if self.last_command_s is not None and self.all_zero_s is None and quiet:
-            self.all_zero_s = rig.time_s
+            self.all_zero_s = applied_s
         if rig.fall_reason:
             self.stop.set()
         if self.beat is not None and rig.tick % 100 == 0:

@@ -289,6 +289,10 @@ class HilSession:
             process.start()
             self.processes[role] = process
 
+    def ticks(self, role: str) -> int:
+        """The last heartbeat of a spawned node ("rig" or "controller"): ticks done, per 100."""
+        return int(self._beats[role].value)
+
     def wait(self) -> HilResult:
         """Collect both reports, watching health: a node that dies without one is reported by
         its exit code; Ctrl-C sets the stop flag, then waits for both to close."""
@@ -309,7 +313,7 @@ class HilSession:
                         if self._results.empty():
                             errors[role] = f"{role} process died (exit code {process.exitcode})"
                 if self.progress is not None:
-                    self.progress(int(self._beats["controller"].value), n)
+                    self.progress(self.ticks("controller"), n)
             except KeyboardInterrupt:
                 interrupted = True
                 self._stop.set()

@@ -1,0 +1,126 @@
+"""Lifecycle of a HIL run: a controller killed mid-walk leaves every driver at zero torque
+within its timeout (lock-step and real time, spawned processes over udp_multicast), Ctrl-C
+stops everything cleanly, a silent peer is named."""
+
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import pytest
+
+from hil.bus import open_ports
+from hil.errors import PeerLost
+from hil.experiment import Experiment
+from hil.node_loops import RigSide
+from hil.rig import Rig
+from hil.session import HilResult, HilSession
+from hil.walk_run import WalkConfig
+
+TIMEOUT_S = 0.025  # RABBIT-HD50's command timeout (MIT firmware: 25 ms)
+
+
+def _kill_controller_after(session: HilSession, ticks: int) -> HilResult:
+    session.start()
+    deadline = time.monotonic() + 120
+    while session.ticks("controller") < ticks:
+        assert time.monotonic() < deadline, "the controller never got going"
+        time.sleep(0.02)
+    session.processes["controller"].kill()
+    return session.wait()
+
+
+def _assert_drivers_zeroed(result: HilResult) -> None:
+    assert "controller" in result.errors and "died" in result.errors["controller"]
+    rig = result.rig
+    assert rig is not None
+    for driver in rig.drivers:
+        assert driver.torque_nm == 0.0, driver
+        assert driver.timed_out and driver.counters.timeouts >= 1, driver
+    assert rig.last_command_s is not None and rig.all_zero_s is not None
+    silent_s = rig.all_zero_s - rig.last_command_s
+    # the firmware checks its timeout once per 1 ms step
+    assert silent_s <= TIMEOUT_S + 0.0015, f"zeroed {silent_s * 1e3:.1f} ms after the last command"
+
+
+def test_killing_the_controller_mid_walk_lockstep() -> None:
+    walk = WalkConfig(duration_s=10.0)
+    experiment = Experiment(bus={"kind": "udp_multicast"}, walk=walk, peer_timeout_s=0.5)
+    result = _kill_controller_after(HilSession(experiment), ticks=2000)
+    _assert_drivers_zeroed(result)
+    assert result.rig is not None and "controller is gone" in (result.rig.error or "")
+    assert not result.ok
+
+
+def test_killing_the_controller_real_time() -> None:
+    """Real time: the rig keeps its own clock, so only the drivers' timeout acts. The robot stays
+    on the gantry (hold_s beyond the run) so that the test does not depend on walking."""
+    walk = WalkConfig(duration_s=3.0, hold_s=10.0)
+    experiment = Experiment(mode="realtime", bus={"kind": "udp_multicast"}, walk=walk)
+    _assert_drivers_zeroed(_kill_controller_after(HilSession(experiment), ticks=1000))
+
+
+def test_a_silent_controller_is_named_by_the_rig() -> None:
+    experiment = Experiment(walk=WalkConfig(duration_s=1.0))
+    wiring = experiment.load_wiring()
+    bus = experiment.bus.resolved(wiring.buses, "silent")
+    ports = open_ports(bus, "rig")
+    try:
+        side = RigSide(Rig(wiring, experiment.walk, "can0"), ports, stop=_NeverStop())
+        with pytest.raises(PeerLost, match="no command for left_hip, left_knee, right_hip"):
+            side.lockstep_tick(timeout_s=0.05)
+    finally:
+        for port in ports.values():
+            port.close()
+
+
+class _NeverStop:
+    def is_set(self) -> bool:
+        return False
+
+    def set(self) -> None:
+        pass
+
+
+def test_ctrl_c_stops_both_processes_cleanly() -> None:
+    """SIGINT to the whole process group, as a terminal's Ctrl-C does: exit code 130, the
+    controller's stop frames sent, no process left behind."""
+    command = [
+        sys.executable,
+        "-c",
+        "from hil.cli import main; main()",
+        "run",
+        "--bus",
+        "udp_multicast",
+        "--duration",
+        "60",
+    ]
+    process = subprocess.Popen(
+        command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True
+    )
+    try:
+        time.sleep(12.0)  # two interpreters start, import, build the controller, walk a bit
+        assert process.poll() is None, process.communicate()
+        os.killpg(process.pid, signal.SIGINT)
+        out, err = process.communicate(timeout=30)
+    finally:
+        if process.poll() is None:
+            os.killpg(process.pid, signal.SIGKILL)
+    assert process.returncode == 130, (out, err)
+    assert "INTERRUPTED" in out
+    assert _group_empty(process.pid, within_s=5.0), subprocess.run(
+        ["ps", "-o", "pid,pgid,stat,args", "-g", str(process.pid)], capture_output=True, text=True
+    ).stdout
+
+
+def _group_empty(pgid: int, within_s: float) -> bool:
+    """No process left in the group (multiprocessing's resource tracker exits last)."""
+    deadline = time.monotonic() + within_s
+    while time.monotonic() < deadline:
+        try:
+            os.killpg(pgid, 0)
+        except ProcessLookupError:
+            return True
+        time.sleep(0.1)
+    return False
