@@ -11,6 +11,7 @@ controller reads what has arrived, computes and sends at each deadline. Deadline
 start lateness and command → torque-applied latency are recorded, not hidden.
 """
 
+import gc
 import time
 from collections.abc import Callable, Iterable
 from dataclasses import asdict, dataclass, field
@@ -53,6 +54,14 @@ class LoopStats:
     """Ticks that ended after the next tick's deadline."""
     skipped_ticks: int = 0
     """Ticks dropped to catch up after a long stall."""
+
+
+def freeze_garbage() -> None:
+    """Collect once, then move every live object out of the collector's reach: a full
+    collection over the models and solvers built at setup takes tens of ms, a tick's budget
+    many times over. Later garbage is still collected (and young collections stay short)."""
+    gc.collect()
+    gc.freeze()
 
 
 def sleep_until(deadline_s: float) -> None:
@@ -208,6 +217,7 @@ class RigSide:
                 raise PeerLost(f"no motor-mode command within {startup_timeout_s:g} s")
             self._take(self.rx.poll(0.01))
             self._answer_all()
+        freeze_garbage()
         start = time.perf_counter()
         pending: list[float] = []
         for k in range(n_ticks + margin_ticks):
@@ -360,6 +370,7 @@ class ControllerSide:
         dt = self.node.brain.config.dt_s
         if not self._gather(lambda: self.node.ready, startup_timeout_s, 0.0, "no first reply"):
             return
+        freeze_garbage()
         start = time.perf_counter()
         k = 0
         while k < n_ticks and not self.stop.is_set():

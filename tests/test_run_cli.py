@@ -1,0 +1,61 @@
+"""`hil run`: the main job's command line (in-process virtual bus, lock-step)."""
+
+from pathlib import Path
+
+import can
+from click.testing import CliRunner
+
+from hil.cli import cli
+
+
+def test_run_walks_and_prints_the_summary(tmp_path: Path) -> None:
+    log = tmp_path / "run.log"
+    result = CliRunner().invoke(cli, ["run", "--duration", "2", "--can-log", str(log)])
+    assert result.exit_code == 0, result.output
+    for row in (
+        "bus ",
+        "virtual",
+        "mode ",
+        "lockstep",
+        "result ",
+        "walked",
+        "tick compute",
+        "frames (controller)",
+        "torque clipped",
+        "RMS com_height",
+        "distance",
+    ):
+        assert row in result.output, row
+    frames = list(can.LogReader(str(log)))
+    assert len(frames) == 11 * 2000 + 8  # per tick 4 commands + 4 replies + 3 sensor frames
+    assert {f.channel for f in frames} == {"can0", "can1"}
+
+
+def test_run_exits_1_when_the_robot_falls(tmp_path: Path) -> None:
+    experiment = tmp_path / "shove.yaml"
+    experiment.write_text("walk: {duration_s: 4, pushes: [{time_s: 1.0, force_n: 600}]}\n")
+    result = CliRunner().invoke(cli, ["run", str(experiment), "--controller", "clf"])
+    assert result.exit_code == 1, result.output
+    assert "FELL at" in result.output and "CLF-QP" in result.output
+
+
+def test_run_rejects_a_malformed_channel_mapping() -> None:
+    result = CliRunner().invoke(cli, ["run", "--channel", "vcan0"])
+    assert result.exit_code == 2
+    assert "expected BUS=CHANNEL" in result.output
+
+
+def test_run_help_lists_the_options() -> None:
+    result = CliRunner().invoke(cli, ["run", "--help"])
+    assert result.exit_code == 0
+    for option in (
+        "--bus",
+        "--mode",
+        "--controller",
+        "--duration",
+        "--speed",
+        "--can-log",
+        "--channel",
+        "--compare",
+    ):
+        assert option in result.output
