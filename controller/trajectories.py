@@ -27,15 +27,20 @@ class Desired:
     acceleration: FloatArray
 
 
-def _bernstein(degree: int, s: float) -> FloatArray:
-    k = np.arange(degree + 1)
-    binomial = np.array([comb(degree, i) for i in k], dtype=np.float64)
-    weights: FloatArray = binomial * s**k * (1.0 - s) ** (degree - k)
-    return weights
+def _bernstein_to_monomial(degree: int) -> FloatArray:
+    """M with b(s) = Σ_j (M α)_j s^j, from
+    C(n,k) s^k (1-s)^(n-k) = Σ_j C(n,k) C(n-k,j-k) (-1)^(j-k) s^j."""
+    m = np.zeros((degree + 1, degree + 1))
+    for k in range(degree + 1):
+        for j in range(k, degree + 1):
+            m[j, k] = comb(degree, k) * comb(degree - k, j - k) * (-1.0) ** (j - k)
+    return m
 
 
 class Bezier:
-    """A vector Bézier polynomial; coefficients shape (degree + 1, dim)."""
+    """A vector Bézier polynomial; coefficients shape (degree + 1, dim). Evaluated through its
+    power-basis coefficients (one power vector per call): exact conversion, and a third of the
+    cost of three Bernstein bases in Python at the degrees used here (≤ 7)."""
 
     def __init__(self, coefficients: ArrayLike) -> None:
         alpha = np.asarray(coefficients, dtype=np.float64)
@@ -44,19 +49,19 @@ class Bezier:
         if alpha.shape[0] < 3:
             raise ValueError("a Bézier trajectory needs degree >= 2 (3 or more coefficients)")
         self.alpha = alpha
-        self.degree = alpha.shape[0] - 1
-        self._d1 = self.degree * np.diff(alpha, axis=0)
-        self._d2 = self.degree * (self.degree - 1) * np.diff(alpha, n=2, axis=0)
+        n = self.degree = alpha.shape[0] - 1
+        j = np.arange(n + 1, dtype=np.float64)[:, None]
+        self._c0 = _bernstein_to_monomial(n) @ alpha
+        self._c1 = (j[1:] * self._c0[1:]).copy()
+        self._c2 = (j[2:] * (j[2:] - 1.0) * self._c0[2:]).copy()
+        self._exponents = np.arange(n + 1, dtype=np.float64)
 
     def __call__(self, s: float) -> tuple[FloatArray, FloatArray, FloatArray]:
         """b(s), b'(s), b''(s) for s clipped to [0, 1]."""
         s = min(max(s, 0.0), 1.0)
         n = self.degree
-        return (
-            _bernstein(n, s) @ self.alpha,
-            _bernstein(n - 1, s) @ self._d1,
-            _bernstein(n - 2, s) @ self._d2,
-        )
+        powers = s**self._exponents
+        return powers @ self._c0, powers[:n] @ self._c1, powers[: n - 1] @ self._c2
 
     def in_time(self, t_s: float, t0_s: float, duration_s: float) -> Desired:
         """The trajectory run over [t0, t0 + duration] with the phase s = (t - t0)/duration."""

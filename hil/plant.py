@@ -253,12 +253,24 @@ class Plant:
                     names.add(self.model.geom(geom).name or f"geom {geom}")
         return sorted(names)
 
+    @property
+    def base_position_m(self) -> FloatArray:
+        """The base body's origin in world (ground truth; a view, copy to keep)."""
+        position: FloatArray = self.data.xpos[self._base_body]
+        return position
+
+    @property
+    def com_position_m(self) -> FloatArray:
+        """The whole robot's centre of mass in world (ground truth; a view, copy to keep)."""
+        com: FloatArray = self.data.subtree_com[0]
+        return com
+
     def ground_truth(self) -> GroundTruth:
         q, v = self.state_map.to_pinocchio(self.data.qpos, self.data.qvel)
         return GroundTruth(
             time_s=self.time_s,
             q=q,
             v=v,
-            base_position_m=self.data.xpos[self._base_body].copy(),
+            base_position_m=self.base_position_m.copy(),
             contact_force_world_n=self.contact_forces_world_n(),
         )

@@ -143,18 +143,17 @@ class Rig:
             self._check_fall()
 
     def _record(self, t: float, tau: FloatArray) -> None:
-        truth = self.plant.ground_truth()
         log = self.log
         log.time_s.append(t)
-        log.com_x_m.append(float(self.plant.data.subtree_com[0][0]))
-        log.base_x_m.append(float(truth.base_position_m[0]))
+        log.com_x_m.append(float(self.plant.com_position_m[0]))
+        log.base_x_m.append(float(self.plant.base_position_m[0]))
         log.torque_nm.append(tau)
         log.joint_velocity_rad_s.append(self._measured.joint_velocity_rad_s)
 
     def _check_fall(self) -> None:
         rotation = np.empty(9)
         mujoco.mju_quat2Mat(rotation, self._measured.imu_orientation_wxyz)
-        com_z = float(self.plant.data.subtree_com[0][2])
+        com_z = float(self.plant.com_position_m[2])
         self.fall_reason = fallen(self.plant, com_z, pitch_rad(rotation.reshape(3, 3)))
 
     @property

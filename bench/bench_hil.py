@@ -1,0 +1,135 @@
+"""The HIL path's benchmark: lock-step throughput over each transport side by side, then 30 s
+of real time over udp_multicast (two spawned processes) with its deadline misses, tick jitter,
+command → torque latency and the controller tick's time breakdown.
+
+The machine's own floor comes first: two processes pacing an empty 1 kHz loop, side by side.
+
+Run: ./dev.sh bench   (or .venv/bin/python -m bench.bench_hil [--realtime-s 30])
+"""
+
+import argparse
+import multiprocessing as mp
+import time
+from typing import Any
+
+import numpy as np
+
+from bench.timing import machine_line
+from hil.experiment import Experiment
+from hil.run_summary import distance_m, outcome
+from hil.session import HilResult, HilSession
+from hil.walk_run import WalkConfig
+
+
+def _us(values_s: np.ndarray) -> str:
+    a = np.asarray(values_s) * 1e6
+    if a.size == 0:
+        return f"{'-':>8}{'-':>8}{'-':>9}"
+    return f"{np.median(a):>8.0f}{np.percentile(a, 99):>8.0f}{a.max():>9.0f}"
+
+
+def _run(kind: str, mode: str, duration_s: float, dt_s: float = 0.001) -> HilResult:
+    walk = WalkConfig(duration_s=duration_s, dt_s=dt_s)
+    return HilSession(Experiment(mode=mode, bus={"kind": kind}, walk=walk)).run()
+
+
+def lockstep_table(duration_s: float) -> None:
+    print(f"\nLock-step, TSC-QP, {duration_s:g} s at 0.5 m/s: wall time per simulated second")
+    print(f"{'bus':<15}{'result':>10}{'distance m':>12}{'wall s':>8}{'RTF':>6}{'frames':>9}")
+    for kind in ("virtual", "udp_multicast"):
+        result = _run(kind, "lockstep", duration_s)
+        assert result.controller is not None
+        frames = sum(p["sent"] + p["received"] for p in result.controller.ports.values())
+        print(
+            f"{kind:<15}{outcome(result)[:10]:>10}{distance_m(result):>12.2f}"
+            f"{result.wall_s:>8.1f}{duration_s / result.wall_s:>6.2f}{frames:>9}"
+        )
+
+
+def realtime_table(duration_s: float, dt_s: float) -> None:
+    result = _run("udp_multicast", "realtime", duration_s, dt_s)
+    controller, rig = result.controller, result.rig
+    assert controller is not None and rig is not None
+    stats = controller.stats
+    ticks = max(controller.ticks, 1)
+    print(
+        f"\nReal time over udp_multicast, TSC-QP at {1 / dt_s:.0f} Hz, {duration_s:g} s: "
+        f"{outcome(result)}"
+    )
+    print(
+        f"deadline misses {stats.deadline_misses} of {ticks} ticks "
+        f"({100 * stats.deadline_misses / ticks:.2f}%), {stats.skipped_ticks} skipped; "
+        f"driver timeouts {sum(d.counters.timeouts for d in rig.drivers)}; "
+        f"rig step misses {rig.stats.deadline_misses} of {rig.ticks}"
+    )
+    print(f"{'µs':<34}{'p50':>8}{'p99':>8}{'max':>9}")
+    compute = controller.estimate_s + controller.plan_s + controller.qp_s
+    rows = [
+        ("controller tick start lateness", stats.lateness_s),
+        ("controller tick, all of it", stats.busy_s),
+        ("  I/O (receive, decode, send)", stats.io_s),
+        ("  estimation (+ model terms)", controller.estimate_s),
+        ("  planning (gait, task terms)", controller.plan_s),
+        ("  QP (build + solve)", controller.qp_s[controller.qp_s > 0]),
+        ("  compute (the three above)", compute),
+        ("rig step lateness", rig.stats.lateness_s),
+        ("rig step (plant, sensors)", rig.stats.busy_s),
+        ("latency command → torque applied", rig.latency_s),
+    ]
+    for name, values in rows:
+        print(f"{name:<34}{_us(np.asarray(values))}")
+
+
+def _empty_pacer(duration_s: float, results: Any) -> None:
+    """A 1 kHz loop that does nothing but keep its deadlines (sleep, then spin)."""
+    from hil.node_loops import sleep_until
+
+    start, lateness, k, n = time.perf_counter(), [], 0, round(duration_s * 1000)
+    skipped = 0
+    while k < n:
+        sleep_until(start + k * 0.001)
+        lateness.append(time.perf_counter() - start - k * 0.001)
+        k += 1
+        behind = int((time.perf_counter() - start) / 0.001) - k
+        if behind > 0:
+            skipped += behind
+            k += behind
+    results.put((np.asarray(lateness), skipped))
+
+
+def machine_floor(duration_s: float) -> None:
+    """What the machine gives two processes that do no work at all: the floor under any
+    real-time number below (a shared VM's vCPUs stall for tens of ms now and then)."""
+    context = mp.get_context("spawn")
+    results = context.Queue()
+    pacers = [context.Process(target=_empty_pacer, args=(duration_s, results)) for _ in range(2)]
+    for p in pacers:
+        p.start()
+    outcomes = [results.get() for _ in pacers]
+    for p in pacers:
+        p.join()
+    print(f"\nMachine floor: two processes pacing an empty 1 kHz loop for {duration_s:g} s")
+    print(f"{'':<12}{'late>1ms %':>11}{'skipped':>9}{'p50 µs':>8}{'p99 µs':>8}{'max µs':>9}")
+    for i, (lateness, skipped) in enumerate(outcomes):
+        late = 100 * (np.mean(lateness > 0.001) + skipped / (lateness.size + skipped))
+        a = lateness * 1e6
+        print(
+            f"{'process ' + str(i):<12}{late:>11.2f}{skipped:>9}"
+            f"{np.median(a):>8.0f}{np.percentile(a, 99):>8.0f}{a.max():>9.0f}"
+        )
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument("--lockstep-s", type=float, default=10.0)
+    parser.add_argument("--realtime-s", type=float, default=30.0)
+    args = parser.parse_args()
+    print(machine_line())
+    machine_floor(args.realtime_s)
+    lockstep_table(args.lockstep_s)
+    for dt_s in (0.001, 0.002):
+        realtime_table(args.realtime_s, dt_s)
+
+
+if __name__ == "__main__":
+    main()
