@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # One entry point for a fresh machine: creates .venv, installs the project, then runs a job.
-#   ./dev.sh run [ARGS...]   the main job (`hil ARGS...`, default: `hil walk`, the walker walking)
+#   ./dev.sh run [ARGS...]   the main job (`hil ARGS...`, default: `hil run`, the walker walking
+#                            over CAN on the virtual bus)
 #   ./dev.sh test [PYTEST ARGS...]   lint (ruff), type-check (mypy) and the test suite (pytest)
 #   ./dev.sh bench           the benchmarks, printed as tables
 set -euo pipefail
@@ -22,7 +23,7 @@ shift || true
 case "$job" in
     run)
         if [ "$#" -eq 0 ]; then
-            set -- walk --duration 10 --plot out/walk
+            set -- run
         fi
         exec "$VENV/bin/hil" "$@"
         ;;

@@ -7,7 +7,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from hil.session import HilResult
-from hil.walk_run import WalkLog, mean_speed_m_s
+from hil.walk_run import WalkConfig, WalkLog, mean_speed_m_s
 
 
 def _percentiles_us(values_s: ArrayLike) -> str:
@@ -32,6 +32,11 @@ def hil_mean_speed_m_s(result: HilResult) -> float:
     return mean_speed_m_s(result.experiment.walk, rig.time_s, rig.com_x_m)
 
 
+def _commanded(walk: WalkConfig) -> str:
+    steps = "".join(f", {p.speed_m_s:g} from {p.time_s:g} s" for p in walk.speed_profile)
+    return f"{walk.speed_m_s:g}{steps}"
+
+
 def outcome(result: HilResult) -> str:
     rig = result.rig
     if result.interrupted:
@@ -54,7 +59,7 @@ def summary_rows(result: HilResult) -> list[tuple[str, str]]:
         ("controller", f"{walk.controller.upper()}-QP at {1 / walk.dt_s:.0f} Hz"),
         ("result", outcome(result)),
         ("distance", f"{distance_m(result):.2f} m (ground truth)"),
-        ("mean speed", f"{hil_mean_speed_m_s(result):.3f} m/s (commanded {walk.speed_m_s})"),
+        ("mean speed", f"{hil_mean_speed_m_s(result):.3f} m/s (commanded {_commanded(walk)})"),
     ]
     controller, rig = result.controller, result.rig
     if controller is not None:
