@@ -14,7 +14,7 @@ own tags on receipt.
 import os
 import socket
 from dataclasses import dataclass
-from typing import Literal
+from typing import Any, Literal
 
 import can
 from pydantic import BaseModel, ConfigDict, Field
@@ -80,6 +80,19 @@ class PortCounters:
     """Own frames handed back by udp_multicast's loopback and dropped."""
 
 
+def to_message(frame: CanFrame | can.Message, **fields: Any) -> can.Message:
+    """A python-can message with a frame's id, data and flags, and the given other fields."""
+    return can.Message(
+        arbitration_id=frame.arbitration_id,
+        data=frame.data,
+        is_extended_id=frame.is_extended_id,
+        is_remote_frame=frame.is_remote_frame,
+        is_fd=frame.is_fd,
+        dlc=frame.dlc,
+        **fields,
+    )
+
+
 class BusPort:
     """One node's connection to one logical bus."""
 
@@ -92,16 +105,7 @@ class BusPort:
 
     def send(self, frame: CanFrame) -> can.Message:
         """Send one frame; returns the message as sent (for logs)."""
-        message = can.Message(
-            arbitration_id=frame.arbitration_id,
-            data=frame.data,
-            is_extended_id=frame.is_extended_id,
-            is_remote_frame=frame.is_remote_frame,
-            is_fd=frame.is_fd,
-            dlc=frame.dlc,
-            channel=self._tag,
-            check=True,
-        )
+        message = to_message(frame, channel=self._tag, check=True)
         try:
             self.bus.send(message)
         except can.CanError as exc:

@@ -12,6 +12,7 @@ from pathlib import Path
 
 import can
 
+from hil.bus import to_message
 from hil.errors import HilError
 
 
@@ -26,17 +27,7 @@ class CanLog:
         self.frames = 0
 
     def record(self, bus: str, message: can.Message, time_s: float, received: bool) -> None:
-        entry = can.Message(
-            timestamp=time_s,
-            arbitration_id=message.arbitration_id,
-            data=message.data,
-            is_extended_id=message.is_extended_id,
-            is_remote_frame=message.is_remote_frame,
-            is_fd=message.is_fd,
-            dlc=message.dlc,
-            channel=bus,
-            is_rx=received,
-        )
+        entry = to_message(message, timestamp=time_s, channel=bus, is_rx=received)
         self._writer.on_message_received(entry)
         self.frames += 1
 

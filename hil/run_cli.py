@@ -1,6 +1,7 @@
 """`hil run`: the main job. The walker walks while its controller sees it only through CAN."""
 
 import sys
+from collections.abc import Mapping
 from pathlib import Path
 
 import click
@@ -59,7 +60,8 @@ def run(
     five-link walker walks 10 s at 0.5 m/s, lock-step, on the virtual bus. Exits 1 if the
     robot fell or the run failed."""
     experiment = load_experiment(experiment_file) if experiment_file else Experiment()
-    experiment = _with_options(experiment, bus, channels, mode, controller, duration_s, speed_m_s)
+    walk = {"controller": controller, "duration_s": duration_s, "speed_m_s": speed_m_s}
+    experiment = _with_options(experiment, bus, channels, mode, walk)
     session = HilSession(experiment, can_log=str(can_log) if can_log else None)
     click.echo(
         f"bus: {session.bus.kind} ({', '.join(session.bus.channels.values())}), "
@@ -96,20 +98,10 @@ def _with_options(
     bus: str | None,
     channels: tuple[str, ...],
     mode: str | None,
-    controller: str | None,
-    duration_s: float | None,
-    speed_m_s: float | None,
+    walk: Mapping[str, object],
 ) -> Experiment:
     """The experiment with the command line's options on top (only those given)."""
-    walk_changes = {
-        k: v
-        for k, v in (
-            ("controller", controller),
-            ("duration_s", duration_s),
-            ("speed_m_s", speed_m_s),
-        )
-        if v is not None
-    }
+    walk_changes = {k: v for k, v in walk.items() if v is not None}
     bus_config = experiment.bus
     if bus is not None:
         bus_config = BusConfig(kind=bus)
