@@ -70,8 +70,12 @@ def _n_ticks(experiment: Experiment) -> int:
     return round(experiment.walk.duration_s / experiment.walk.dt_s)
 
 
+Beat = Callable[[int], None] | None
+"""Called with the tick count every 100 ticks (health and progress)."""
+
+
 def _rig_side(
-    experiment: Experiment, ports: dict[str, BusPort], stop: StopFlag, beat: Any
+    experiment: Experiment, ports: dict[str, BusPort], stop: StopFlag, beat: Beat
 ) -> RigSide:
     wiring = experiment.load_wiring()
     rig = Rig(wiring, experiment.walk, experiment.sensor_bus_of(wiring))
@@ -82,7 +86,7 @@ def _controller_side(
     experiment: Experiment,
     ports: dict[str, BusPort],
     stop: StopFlag,
-    beat: Any,
+    beat: Beat,
     can_log: str | None,
     options: dict[str, Any],
 ) -> ControllerSide:
