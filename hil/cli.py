@@ -4,6 +4,7 @@ import click
 
 from hil.motors_cli import motors
 from hil.run_cli import run
+from hil.telemetry_cli import telemetry
 from hil.walk_cli import walk
 from motor_models.errors import HilError
 
@@ -15,6 +16,7 @@ def cli() -> None:
 
 
 cli.add_command(run)
+cli.add_command(telemetry)
 cli.add_command(motors)
 cli.add_command(walk)
 

@@ -18,6 +18,7 @@ from pydantic import BaseModel, ConfigDict, Field
 
 from hil.bus import BusConfig
 from hil.sensor_frames import SENSOR_FRAME_IDS
+from hil.telemetry.config import TelemetryConfig
 from hil.walk_run import WalkConfig
 from hil.wiring import WiredJoint, Wiring, load_wiring
 from motor_models.config_io import load_model
@@ -36,6 +37,7 @@ class Experiment(BaseModel):
     bus: BusConfig = BusConfig()
     sensor_bus: str | None = None
     walk: WalkConfig = WalkConfig()
+    telemetry: TelemetryConfig = TelemetryConfig()
     peer_timeout_s: float = Field(2.0, gt=0)
     """Lock-step: how long a node waits for its peer's frames before declaring it lost."""
     startup_timeout_s: float = Field(60.0, gt=0)

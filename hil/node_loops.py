@@ -35,6 +35,21 @@ CLOSING_WAIT_S = 0.5
 """How long the rig listens for the controller's closing (exit motor mode) frames."""
 
 
+class Observer(Protocol):
+    """Telemetry of a node (`hil.telemetry.nodes`)."""
+
+    def wait_for_subscribers(self, timeout_s: float) -> None: ...
+    def close(self) -> None: ...
+
+
+class RigObserver(Observer, Protocol):
+    def after_tick(self, time_s: float) -> None: ...
+
+
+class ControllerObserver(Observer, Protocol):
+    def after_tick(self, time_s: float, ports: dict[str, BusPort]) -> None: ...
+
+
 class StopFlag(Protocol):
     def is_set(self) -> bool: ...
     def set(self) -> None: ...
@@ -54,6 +69,8 @@ class LoopStats:
     """Ticks that ended after the next tick's deadline."""
     skipped_ticks: int = 0
     """Ticks dropped to catch up after a long stall."""
+    telemetry_s: list[float] = field(default_factory=list)
+    """Publishing this tick's telemetry."""
 
 
 def freeze_garbage() -> None:
@@ -129,9 +146,11 @@ class RigSide:
         ports: dict[str, BusPort],
         stop: StopFlag,
         beat: Callable[[int], None] | None = None,
+        telemetry: RigObserver | None = None,
     ) -> None:
         self.rig = rig
         self.beat = beat
+        self.telemetry = telemetry
         self.ports = ports
         self.rx = Receiver(ports)
         self.stop = stop
@@ -172,6 +191,10 @@ class RigSide:
             self.stop.set()
         if self.beat is not None and rig.tick % 100 == 0:
             self.beat(rig.tick)
+        if self.telemetry is not None:
+            started = time.perf_counter()
+            self.telemetry.after_tick(applied_s)
+            self.stats.telemetry_s.append(time.perf_counter() - started)
 
     def lockstep_tick(self, timeout_s: float) -> None:
         """Wait for every driver's command, answer, publish the sensors, step."""
@@ -290,9 +313,11 @@ class ControllerSide:
         stop: StopFlag,
         can_log: CanLog | None = None,
         beat: Callable[[int], None] | None = None,
+        telemetry: ControllerObserver | None = None,
     ) -> None:
         self.node = node
         self.beat = beat
+        self.telemetry = telemetry
         self.ports = ports
         self.rx = Receiver(ports)
         self.stop = stop
@@ -356,8 +381,15 @@ class ControllerSide:
         ):
             return False
         self._transmit(self.node.cycle(time_s), time_s)
+        self._observe(time_s)
         self._count_tick()
         return True
+
+    def _observe(self, time_s: float) -> None:
+        if self.telemetry is not None:
+            started = time.perf_counter()
+            self.telemetry.after_tick(time_s, self.ports)
+            self.stats.telemetry_s.append(time.perf_counter() - started)
 
     def _count_tick(self) -> None:
         self.ticks += 1
@@ -384,8 +416,10 @@ class ControllerSide:
             outgoing = self.node.cycle(k * dt)
             computed = time.perf_counter()
             self._transmit(outgoing, k * dt)
+            sent = time.perf_counter()
+            self._observe(k * dt)
             ended = time.perf_counter()
-            self.stats.io_s.append((received - began) + (ended - computed))
+            self.stats.io_s.append((received - began) + (sent - computed))
             self.stats.busy_s.append(ended - began)
             if ended > scheduled + dt:
                 self.stats.deadline_misses += 1

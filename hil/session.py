@@ -37,6 +37,9 @@ from hil.node_loops import (
     in_process_lockstep,
 )
 from hil.rig import Rig
+from hil.telemetry.nodes import CONTROLLER_TYPES, RIG_TYPES, ControllerTelemetry, RigTelemetry
+from hil.telemetry.publisher import TelemetryPublisher
+from hil.wiring import Wiring
 
 FREE_RUN_AFTER_LOSS_S = 0.1
 """Lock-step rig: simulated time stepped without commands once the controller is lost."""
@@ -74,12 +77,36 @@ Beat = Callable[[int], None] | None
 """Called with the tick count every 100 ticks (health and progress)."""
 
 
+def _publisher(
+    experiment: Experiment, wiring: Wiring, role: str, run_id: str
+) -> TelemetryPublisher | None:
+    config = experiment.telemetry
+    if not config.enabled:
+        return None
+    metadata = {
+        "run_id": run_id,
+        "mode": experiment.mode,
+        "joints": list(wiring.description.actuated_joints),
+        "buses": list(wiring.buses),
+        "contact_points": list(wiring.description.contact_points),
+        "experiment": experiment.model_dump(mode="json"),
+    }
+    types = RIG_TYPES if role == "rig" else CONTROLLER_TYPES
+    robot = config.robot or wiring.description.name
+    block = config.congestion == "block" or (
+        config.congestion == "auto" and experiment.mode == "lockstep"
+    )
+    return TelemetryPublisher(config, robot, role, types, metadata, block)
+
+
 def _rig_side(
-    experiment: Experiment, ports: dict[str, BusPort], stop: StopFlag, beat: Beat
+    experiment: Experiment, ports: dict[str, BusPort], stop: StopFlag, beat: Beat, run_id: str
 ) -> RigSide:
     wiring = experiment.load_wiring()
     rig = Rig(wiring, experiment.walk, experiment.sensor_bus_of(wiring))
-    return RigSide(rig, ports, stop, beat)
+    publisher = _publisher(experiment, wiring, "rig", run_id)
+    telemetry = RigTelemetry(publisher, rig) if publisher is not None else None
+    return RigSide(rig, ports, stop, beat, telemetry)
 
 
 def _controller_side(
@@ -87,18 +114,34 @@ def _controller_side(
     ports: dict[str, BusPort],
     stop: StopFlag,
     beat: Beat,
+    run_id: str,
     can_log: str | None,
     options: dict[str, Any],
 ) -> ControllerSide:
     wiring = experiment.load_wiring()
     node = ControllerNode(wiring, experiment.walk, experiment.sensor_bus_of(wiring), **options)
     log = CanLog(Path(can_log)) if can_log else None
-    return ControllerSide(node, ports, stop, log, beat)
+    publisher = _publisher(experiment, wiring, "controller", run_id)
+    telemetry = ControllerTelemetry(publisher, node) if publisher is not None else None
+    return ControllerSide(node, ports, stop, log, beat, telemetry)
+
+
+def _await_subscribers(side: RigSide | ControllerSide, experiment: Experiment) -> None:
+    """With telemetry.wait_for_subscribers_s set, hold the first tick until every key is heard."""
+    timeout = experiment.telemetry.wait_for_subscribers_s
+    if side.telemetry is not None and timeout > 0:
+        side.telemetry.wait_for_subscribers(timeout)
+
+
+def _close_telemetry(side: RigSide | ControllerSide) -> None:
+    if side.telemetry is not None:
+        side.telemetry.close()
 
 
 def run_rig(side: RigSide, experiment: Experiment) -> RigReport:
     """The rig's whole run, in its mode; a lost controller is recorded, not raised."""
     n = _n_ticks(experiment)
+    _await_subscribers(side, experiment)
     try:
         if experiment.mode == "lockstep":
             for k in range(n):
@@ -118,6 +161,7 @@ def run_rig(side: RigSide, experiment: Experiment) -> RigReport:
 def run_controller(side: ControllerSide, experiment: Experiment) -> ControllerReport:
     """The controller's whole run; stop frames go out on every exit path."""
     n = _n_ticks(experiment)
+    _await_subscribers(side, experiment)
     side.start()
     try:
         if experiment.mode == "lockstep":
@@ -143,6 +187,7 @@ def _node_process(
     stop: Any,
     rig_ready: Any,
     beat: Any,
+    run_id: str,
     can_log: str | None,
     options: dict[str, Any],
 ) -> None:
@@ -154,17 +199,22 @@ def _node_process(
         def heartbeat(tick: int) -> None:
             beat.value = tick
 
+        side: RigSide | ControllerSide | None = None
         try:
             if role == "rig":
-                rig = _rig_side(experiment, ports, stop, heartbeat)
+                side = _rig_side(experiment, ports, stop, heartbeat, run_id)
                 rig_ready.set()
-                results.put(("report", role, run_rig(rig, experiment)))
+                results.put(("report", role, run_rig(side, experiment)))
             else:
-                controller = _controller_side(experiment, ports, stop, heartbeat, can_log, options)
+                side = _controller_side(
+                    experiment, ports, stop, heartbeat, run_id, can_log, options
+                )
                 if not rig_ready.wait(experiment.startup_timeout_s):
                     raise PeerLost("the rig process never came up")
-                results.put(("report", role, run_controller(controller, experiment)))
+                results.put(("report", role, run_controller(side, experiment)))
         finally:
+            if side is not None:
+                _close_telemetry(side)
             for port in ports.values():
                 port.close()
     except KeyboardInterrupt:
@@ -187,7 +237,8 @@ class HilSession:
     ) -> None:
         self.experiment = experiment
         wiring = experiment.load_wiring()
-        self.bus = experiment.bus.resolved(wiring.buses, f"hil-{uuid.uuid4().hex[:8]}")
+        self.run_id = f"hil-{uuid.uuid4().hex[:8]}"
+        self.bus = experiment.bus.resolved(wiring.buses, self.run_id)
         self.can_log = can_log
         self.progress = progress
         self.options = controller_options
@@ -196,38 +247,32 @@ class HilSession:
 
     # --- in one process (virtual bus) --------------------------------------------------------
     def _run_in_process(self) -> HilResult:
-        experiment = self.experiment
+        experiment, n = self.experiment, _n_ticks(self.experiment)
         stop = threading.Event()
         rig_ports = open_ports(self.bus, "rig")
         controller_ports = open_ports(self.bus, "controller")
-        beats = {"rig": 0, "controller": 0}
-
-        def beat_of(role: str) -> Callable[[int], None]:
-            def beat(tick: int) -> None:
-                beats[role] = tick
-                if self.progress is not None and role == "controller":
-                    self.progress(tick, _n_ticks(experiment))
-
-            return beat
-
+        progress = self.progress
+        beat = (lambda tick: progress(tick, n)) if progress is not None else None
         errors: dict[str, str] = {}
         reports: dict[str, Any] = {}
         interrupted = False
+        sides: list[RigSide | ControllerSide] = []
         try:
-            rig = _rig_side(experiment, rig_ports, stop, beat_of("rig"))
+            rig = _rig_side(experiment, rig_ports, stop, None, self.run_id)
+            sides.append(rig)
             controller = _controller_side(
-                experiment,
-                controller_ports,
-                stop,
-                beat_of("controller"),
-                self.can_log,
-                self.options,
+                experiment, controller_ports, stop, beat, self.run_id, self.can_log, self.options
             )
+            sides.append(controller)
             if experiment.mode == "lockstep":
                 try:
-                    in_process_lockstep(rig, controller, _n_ticks(experiment))
+                    _await_subscribers(rig, experiment)
+                    _await_subscribers(controller, experiment)
+                    in_process_lockstep(rig, controller, n)
                 except HilError as exc:
                     errors["run"] = str(exc)
+                except KeyboardInterrupt:  # the controller has sent its stop frames
+                    interrupted = True
                 reports = {"rig": rig.report(), "controller": controller.report()}
             else:
                 reports = self._threads(rig, controller, errors)
@@ -235,6 +280,8 @@ class HilSession:
             interrupted = True
             stop.set()
         finally:
+            for side in sides:
+                _close_telemetry(side)
             for port in [*rig_ports.values(), *controller_ports.values()]:
                 port.close()
         return self._result(reports, errors, interrupted)
@@ -286,6 +333,7 @@ class HilSession:
                     self._stop,
                     self._rig_ready,
                     self._beats[role],
+                    self.run_id,
                     self.can_log,
                     self.options,
                 ),

@@ -11,6 +11,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from controller.robot_model import ModelTerms, RobotModel
+from controller.task import Diagnostics
 from controller.walking import WalkingController
 from hil.walk_run import WalkConfig, WalkLog
 from hil.walk_setup import FEET, TORSO_FRAME, joint_envelope
@@ -51,6 +52,13 @@ class WalkBrain:
         self._standby_q: FloatArray | None = None
         self._record = _Recorder()
         self.last_qp_time_s = 0.0
+        self.last_diagnostics: Diagnostics | None = None
+        """The QP's diagnostics of the last tick (None while standing)."""
+
+    def latest(self, key: str) -> object:
+        """The last recorded value of one column (t, stance, outputs, desired, clf, delta, ok,
+        lower, upper, speed, com_x, com_vx, stance_x, qd, tau, elapsed)."""
+        return self._record.rows[key][-1]
 
     @property
     def stance(self) -> str:
@@ -74,6 +82,7 @@ class WalkBrain:
             self.standing = False
             walker.start(time_s, terms, stance="left")
         self.last_qp_time_s = 0.0
+        self.last_diagnostics = None
         if self.standing:
             lower, upper = walker.controllers["left"].envelope.bounds(joint_velocity_rad_s)
             pd = config.standby_kp_nm_per_rad * (self._standby_q - joint_q) - (
@@ -87,6 +96,7 @@ class WalkBrain:
             tau = step.torque_nm
             task, diag = step.result.task, step.result.diagnostics
             self.last_qp_time_s = diag.solve_time_s + diag.build_time_s
+            self.last_diagnostics = diag
             desired = np.concatenate(
                 [step.desired[n].value for n in ("com_height", "torso_pitch", "swing_foot")]
             )

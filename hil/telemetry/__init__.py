@@ -1,0 +1,1 @@
+"""Telemetry over Zenoh: the wire format, the nodes' publishers, and the subscribers."""

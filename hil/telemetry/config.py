@@ -1,0 +1,50 @@
+"""Where telemetry goes: Zenoh peer sessions on explicit endpoints, multicast scouting off
+(opening a session with scouting on took ~500 ms here, with it off ~1 ms)."""
+
+import json
+from typing import Literal
+
+import zenoh
+from pydantic import BaseModel, ConfigDict, Field
+
+from hil.errors import HilError
+
+DEFAULT_LISTEN = {"controller": "tcp/127.0.0.1:7460", "rig": "tcp/127.0.0.1:7461"}
+
+
+class TelemetryConfig(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+    enabled: bool = True
+    prefix: str = Field("hil", pattern=r"^[A-Za-z0-9_-]+$")
+    robot: str | None = Field(None, pattern=r"^[A-Za-z0-9_-]+$")
+    """The robot's key segment; default: the robot description's name."""
+    listen: dict[str, str] = Field(default_factory=lambda: dict(DEFAULT_LISTEN))
+    """Endpoint each node listens on (subscribers connect here): keys `controller`, `rig`."""
+    connect: list[str] = Field(default_factory=list)
+    """Endpoints every node also connects to (a zenoh router, a recorder listening)."""
+    congestion: Literal["auto", "drop", "block"] = "auto"
+    """auto: block in lock-step (lose nothing; time is simulated), drop in real time (never
+    stall the tick: a full queue drops after 1 ms)."""
+    wait_for_subscribers_s: float = Field(0.0, ge=0.0)
+    """Before the first tick, wait up to this long for every publisher to reach a subscriber
+    (set by `hil run --record`, so that the recording starts with the run)."""
+
+
+def zenoh_config(listen: list[str], connect: list[str]) -> zenoh.Config:
+    config = zenoh.Config()
+    config.insert_json5("mode", '"peer"')
+    config.insert_json5("scouting/multicast/enabled", "false")
+    config.insert_json5("listen/endpoints", json.dumps(listen))
+    config.insert_json5("connect/endpoints", json.dumps(connect))
+    return config
+
+
+def open_session(listen: list[str], connect: list[str]) -> zenoh.Session:
+    try:
+        return zenoh.open(zenoh_config(listen, connect))
+    except zenoh.ZError as exc:
+        raise HilError(
+            f"cannot open a Zenoh session (listen {listen}, connect {connect}): {exc} "
+            "(is another run using these ports? set telemetry.listen in the experiment)"
+        ) from exc

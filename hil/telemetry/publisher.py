@@ -1,0 +1,85 @@
+"""A node's telemetry publisher: one Zenoh publisher per key, a sequence number per key, a
+liveliness token announcing the node, and a queryable answering with the run's metadata.
+
+`put()` never waits on a subscriber in real time (congestion control DROP, express); in
+lock-step it blocks instead (BLOCK), so that a recorder loses nothing. Publishers are warmed
+up before the loop: the first put after declaring is ~100x slower than the rest.
+"""
+
+import json
+import time
+from collections.abc import Mapping
+from typing import Any
+
+import zenoh
+
+from hil.errors import HilTimeout
+from hil.telemetry.config import TelemetryConfig, open_session
+from hil.telemetry.schema import MessageType, encode
+
+WARMUP_PUTS = 20
+
+
+def _matching(publisher: zenoh.Publisher) -> bool:
+    """Whether a subscriber matches (the stubs say bool; 1.x returns a MatchingStatus)."""
+    status: Any = publisher.matching_status
+    return bool(getattr(status, "matching", status))
+
+
+class TelemetryPublisher:
+    def __init__(
+        self,
+        config: TelemetryConfig,
+        robot: str,
+        role: str,
+        message_types: tuple[MessageType, ...],
+        metadata: Mapping[str, Any],
+        block: bool,
+    ) -> None:
+        self.role = role
+        self.session = open_session(
+            [config.listen[role]] if role in config.listen else [], config.connect
+        )
+        congestion = zenoh.CongestionControl.BLOCK if block else zenoh.CongestionControl.DROP
+        base = f"{config.prefix}/{robot}"
+        self._publishers: dict[str, zenoh.Publisher] = {}
+        self._sequence: dict[str, int] = {}
+        self._types = {t.name: t for t in message_types}
+        for message_type in message_types:
+            key = message_type.key(config.prefix, robot)
+            self._publishers[message_type.name] = self.session.declare_publisher(
+                key,
+                congestion_control=congestion,
+                priority=zenoh.Priority.REAL_TIME,
+                express=True,
+            )
+            self._sequence[message_type.name] = 0
+        self._token = self.session.liveliness().declare_token(f"{base}/nodes/{role}")
+        info = json.dumps({"role": role, "robot": robot, **metadata}, default=str)
+        self._queryable = self.session.declare_queryable(
+            f"{base}/nodes/{role}/info", lambda query: query.reply(query.key_expr, info)
+        )
+        warmup = self.session.declare_publisher(f"{config.prefix}-warmup/{robot}/{role}")
+        for _ in range(WARMUP_PUTS):
+            warmup.put(b"")
+        warmup.undeclare()  # type: ignore[no-untyped-call]
+        self.published = 0
+
+    def wait_for_subscribers(self, timeout_s: float) -> None:
+        """Block until every key has a matching subscriber (HilTimeout after `timeout_s`)."""
+        deadline = time.monotonic() + timeout_s
+        for name, publisher in self._publishers.items():
+            while not _matching(publisher):
+                if time.monotonic() > deadline:
+                    raise HilTimeout(f"telemetry: no subscriber for {name} within {timeout_s:g} s")
+                time.sleep(0.005)
+
+    def publish(self, name: str, sim_time_s: float, values: Mapping[str, Any]) -> None:
+        sequence = self._sequence[name]
+        self._sequence[name] = sequence + 1
+        payload = encode(self._types[name], sequence, time.time_ns(), sim_time_s, values)
+        self._publishers[name].put(payload)
+        self.published += 1
+
+    def close(self) -> None:
+        self.session.close()  # type: ignore[no-untyped-call]

@@ -1,0 +1,154 @@
+"""Recording telemetry to MCAP, and reading it back.
+
+One channel per key, JSON messages with a JSON Schema per message type (`jsonschema`
+channels, which Foxglove decodes), log time = arrival, publish time = the publisher's clock,
+sequence = the telemetry sequence number. Chunks are small (64 KiB, about 0.1 s at 1 kHz) and
+the file is flushed after each message batch, so a recorder killed hard leaves every complete
+chunk readable (`read_recording` tolerates the torn tail); Ctrl-C or the run's end finishes the
+file with its index. Gaps are accounted by sequence number and written as metadata.
+"""
+
+import json
+import struct
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import IO, Any
+
+import numpy as np
+from mcap.exceptions import McapError
+from mcap.records import Channel, Message, Schema
+from mcap.stream_reader import StreamReader
+from mcap.writer import CompressionType, Writer
+
+from hil.errors import HilError
+from hil.telemetry.schema import MESSAGE_TYPES, json_schema, to_json_values
+from hil.telemetry.subscribe import Arrival, Subscription
+
+CHUNK_BYTES = 64 * 1024
+
+
+class McapRecorder:
+    def __init__(self, path: Path) -> None:
+        try:
+            path.parent.mkdir(parents=True, exist_ok=True)
+            self._file: IO[bytes] = path.open("wb")
+        except OSError as exc:
+            raise HilError(f"cannot write the recording {path}: {exc}") from exc
+        self.path = path
+        self._writer = Writer(self._file, chunk_size=CHUNK_BYTES, compression=CompressionType.ZSTD)
+        self._writer.start(profile="", library="qp-hil")
+        self._schemas = {
+            type_id: self._writer.register_schema(
+                t.name, "jsonschema", json.dumps(json_schema(t)).encode()
+            )
+            for type_id, t in MESSAGE_TYPES.items()
+        }
+        self._channels: dict[str, int] = {}
+        self.messages = 0
+        self.run_info: dict[str, str] = {}
+        """Each node's info queryable's answer, written as metadata `run_info`."""
+
+    def write(self, arrival: Arrival) -> None:
+        message = arrival.message
+        channel = self._channels.get(arrival.key)
+        if channel is None:
+            channel = self._writer.register_channel(
+                arrival.key, "json", self._schemas[message.type.type_id]
+            )
+            self._channels[arrival.key] = channel
+        self._writer.add_message(
+            channel,
+            log_time=arrival.arrival_ns,
+            data=json.dumps(to_json_values(message)).encode(),
+            publish_time=message.time_ns,
+            sequence=message.sequence,
+        )
+        self.messages += 1
+
+    def flush(self) -> None:
+        self._file.flush()
+
+    def finish(self, accounts: dict[str, Any]) -> None:
+        """Write the per-key accounts (count, gaps, lost) as metadata, then the index."""
+        if self.run_info:
+            self._writer.add_metadata("run_info", self.run_info)
+        self._writer.add_metadata(
+            "telemetry_accounts",
+            {
+                key: json.dumps({"count": a.count, "gaps": a.gaps, "lost": a.lost, "bad": a.bad})
+                for key, a in accounts.items()
+            },
+        )
+        self._writer.finish()  # type: ignore[no-untyped-call]
+        self._file.close()
+
+
+def record(
+    path: Path,
+    subscription: Subscription,
+    should_stop: Callable[[], bool],
+    on_batch: Callable[[int], None] | None = None,
+) -> McapRecorder:
+    """Write everything the subscription delivers until `should_stop()`; then drain what is
+    still queued and finish the file. Ctrl-C finishes the file too."""
+    recorder = McapRecorder(path)
+    try:
+        while not should_stop():
+            arrival = subscription.receive(0.05)
+            if arrival is None:
+                continue
+            recorder.write(arrival)
+            if not recorder.run_info:
+                recorder.run_info = subscription.run_info()
+            for more in subscription.drain():
+                recorder.write(more)
+            recorder.flush()
+            if on_batch is not None:
+                on_batch(recorder.messages)
+        time.sleep(0.2)  # what is still in flight
+        for arrival in subscription.drain():
+            recorder.write(arrival)
+    finally:
+        recorder.finish(subscription.accounts)
+    return recorder
+
+
+@dataclass
+class Recording:
+    """A read-back recording: per key, the JSON messages in log order; schemas by name."""
+
+    messages: dict[str, list[dict[str, Any]]] = field(default_factory=dict)
+    schemas: dict[str, dict[str, Any]] = field(default_factory=dict)
+    metadata: dict[str, dict[str, str]] = field(default_factory=dict)
+    complete: bool = True
+    """False when the file ended early (recorder killed): the complete chunks were read."""
+
+    def column(self, key: str, name: str) -> np.ndarray:
+        return np.asarray([m[name] for m in self.messages.get(key, [])], dtype=np.float64)
+
+
+def read_recording(path: Path) -> Recording:
+    """Every message of an MCAP recording, also of one cut short by a hard kill."""
+    recording = Recording()
+    channels: dict[int, Channel] = {}
+    schemas: dict[int, Schema] = {}
+    try:
+        with path.open("rb") as stream:
+            for record_ in StreamReader(stream, skip_magic=False).records:
+                if isinstance(record_, Schema):
+                    schemas[record_.id] = record_
+                    recording.schemas[record_.name] = json.loads(record_.data)
+                elif isinstance(record_, Channel):
+                    channels[record_.id] = record_
+                elif isinstance(record_, Message):
+                    topic = channels[record_.channel_id].topic
+                    recording.messages.setdefault(topic, []).append(json.loads(record_.data))
+                elif type(record_).__name__ == "Metadata":
+                    recording.metadata[record_.name] = dict(record_.metadata)  # type: ignore[attr-defined]
+    except (McapError, EOFError, ValueError, struct.error) as exc:  # a torn tail
+        recording.complete = False
+        if not recording.messages:
+            raise HilError(f"{path}: not a readable MCAP recording: {exc}") from exc
+    return recording

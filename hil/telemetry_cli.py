@@ -1,0 +1,140 @@
+"""`hil telemetry echo|stats|record|plot`: the subscribers. They connect to the nodes'
+endpoints (default: the controller's and the rig's on this host) and never touch the loop."""
+
+import sys
+import time
+from pathlib import Path
+
+import click
+import numpy as np
+
+from hil.telemetry.record import read_recording, record
+from hil.telemetry.schema import to_json_values
+from hil.telemetry.subscribe import DEFAULT_CONNECT, Subscription
+
+_connect = click.option(
+    "--connect",
+    "connect",
+    multiple=True,
+    default=DEFAULT_CONNECT,
+    show_default=True,
+    help="Zenoh endpoint of a node or router (repeatable).",
+)
+_key = click.option("--key", default="hil/**", show_default=True, help="Key expression to follow.")
+_duration = click.option(
+    "--duration", "duration_s", type=float, help="Stop after this many seconds [default: Ctrl-C]."
+)
+
+
+@click.group("telemetry")
+def telemetry() -> None:
+    """Subscribers to a run's telemetry (Zenoh)."""
+
+
+def _until(duration_s: float | None) -> float:
+    return time.monotonic() + duration_s if duration_s is not None else float("inf")
+
+
+@telemetry.command()
+@_connect
+@_key
+@_duration
+def echo(connect: tuple[str, ...], key: str, duration_s: float | None) -> None:
+    """Print every message, decoded, one line each."""
+    subscription = Subscription(list(connect), key)
+    end = _until(duration_s)
+    try:
+        while time.monotonic() < end:
+            arrival = subscription.receive(0.1)
+            if arrival is not None:
+                values = to_json_values(arrival.message)
+                click.echo(f"{arrival.key} {values}")
+    except KeyboardInterrupt:
+        pass
+    finally:
+        _report_problems(subscription)
+        subscription.close()
+
+
+@telemetry.command()
+@_connect
+@_key
+@_duration
+def stats(connect: tuple[str, ...], key: str, duration_s: float | None) -> None:
+    """Per key: messages, rate, sequence gaps, latency (printed at the end)."""
+    subscription = Subscription(list(connect), key)
+    end = _until(duration_s)
+    try:
+        while time.monotonic() < end:
+            if subscription.receive(0.1) is not None:
+                for _ in subscription.drain():
+                    pass
+    except KeyboardInterrupt:
+        pass
+    finally:
+        click.echo(
+            f"{'key':<34}{'count':>8}{'Hz':>8}{'gaps':>6}{'lost':>6}{'bad':>5}"
+            f"{'lat p50 µs':>11}{'p99 µs':>9}"
+        )
+        for name, a in sorted(subscription.accounts.items()):
+            latency = np.asarray(a.latency_s) * 1e6
+            p50 = np.median(latency) if latency.size else float("nan")
+            p99 = np.percentile(latency, 99) if latency.size else float("nan")
+            click.echo(
+                f"{name:<34}{a.count:>8}{a.rate_hz():>8.1f}{a.gaps:>6}{a.lost:>6}"
+                f"{a.bad:>5}{p50:>11.0f}{p99:>9.0f}"
+            )
+        _report_problems(subscription)
+        subscription.close()
+
+
+@telemetry.command("record")
+@click.argument("path", type=click.Path(dir_okay=False, path_type=Path))
+@_connect
+@_key
+@_duration
+def record_command(
+    path: Path, connect: tuple[str, ...], key: str, duration_s: float | None
+) -> None:
+    """Record to an MCAP file (Foxglove opens it) until Ctrl-C or --duration."""
+    subscription = Subscription(list(connect), key)
+    end = _until(duration_s)
+    try:
+        recorder = record(path, subscription, lambda: time.monotonic() >= end)
+    except KeyboardInterrupt:  # record() has finished the file
+        recorder = None
+    lost = sum(a.lost for a in subscription.accounts.values())
+    count = sum(a.count for a in subscription.accounts.values())
+    click.echo(
+        f"wrote {path}: {count} messages, {lost} lost by sequence number"
+        + ("" if recorder else " (interrupted)")
+    )
+    _report_problems(subscription)
+    subscription.close()
+
+
+@telemetry.command()
+@click.argument("path", type=click.Path(exists=True, dir_okay=False, path_type=Path))
+@click.option(
+    "-o",
+    "--output",
+    "out_dir",
+    type=click.Path(file_okay=False, path_type=Path),
+    default=Path("out/telemetry"),
+    show_default=True,
+)
+def plot(path: Path, out_dir: Path) -> None:
+    """The walking plots (outputs, torques) from a recording."""
+    from hil.plots.recording import plot_recording
+
+    recording = read_recording(path)
+    if not recording.complete:
+        click.echo(f"{path}: cut short; plotting its complete chunks", err=True)
+    for written in plot_recording(recording, out_dir):
+        click.echo(f"wrote {written}")
+
+
+def _report_problems(subscription: Subscription) -> None:
+    for problem in subscription.problems:
+        click.echo(f"skipped undecodable messages: {problem}", err=True)
+    sys.stderr.flush()
