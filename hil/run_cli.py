@@ -42,6 +42,11 @@ from motor_models.config_io import validate
     help="Write every frame the controller sent and received, candump log format.",
 )
 @click.option(
+    "--record",
+    type=click.Path(dir_okay=False, path_type=Path),
+    help="Record the run's telemetry to this MCAP file (Foxglove opens it).",
+)
+@click.option(
     "--compare", is_flag=True, help="Also run the direct loop on the same scenario and compare."
 )
 def run(
@@ -53,6 +58,7 @@ def run(
     duration_s: float | None,
     speed_m_s: float | None,
     can_log: Path | None,
+    record: Path | None,
     compare: bool,
 ) -> None:
     """Run a HIL experiment: the rig (MuJoCo plant, emulated motor drivers, IMU and contact
@@ -62,7 +68,7 @@ def run(
     experiment = load_experiment(experiment_file) if experiment_file else Experiment()
     walk = {"controller": controller, "duration_s": duration_s, "speed_m_s": speed_m_s}
     experiment = _with_options(experiment, bus, channels, mode, walk)
-    session = HilSession(experiment, can_log=str(can_log) if can_log else None)
+    session = HilSession(experiment, can_log=str(can_log) if can_log else None, record=record)
     click.echo(
         f"bus: {session.bus.kind} ({', '.join(session.bus.channels.values())}), "
         f"mode: {experiment.mode}",
@@ -82,6 +88,9 @@ def run(
     click.echo(format_table(summary_rows(result)))
     if can_log and result.controller is not None:
         click.echo(f"wrote {can_log}")
+    if result.recording is not None:
+        r = result.recording
+        click.echo(f"wrote {r.path}: {r.messages} telemetry messages, {r.lost} lost")
     if compare:
         wiring = experiment.load_wiring()
         direct = run_direct(wiring.description, wiring, experiment.walk)

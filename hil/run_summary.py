@@ -113,6 +113,9 @@ def summary_rows(result: HilResult) -> list[tuple[str, str]]:
         if experiment.mode == "realtime":
             rows.append(("latency cmd→torque", _percentiles_us(rig.latency_s)))
             rows.append(("rig step lateness", _percentiles_us(rig.stats.lateness_s)))
+    for role, report in (("controller", controller), ("rig", rig)):
+        if report is not None and report.stats.telemetry_s:
+            rows.append((f"telemetry ({role})", _percentiles_us(report.stats.telemetry_s)))
     rows.append(("wall time", f"{result.wall_s:.1f} s for {walk.duration_s:g} s simulated"))
     return rows
 

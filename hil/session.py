@@ -26,7 +26,7 @@ from typing import Any
 from hil.bus import BusConfig, BusPort, open_ports
 from hil.can_log import CanLog
 from hil.controller_node import ControllerNode
-from hil.errors import HilError, PeerLost
+from hil.errors import ConfigError, HilError, PeerLost
 from hil.experiment import Experiment
 from hil.node_loops import (
     ControllerReport,
@@ -39,6 +39,7 @@ from hil.node_loops import (
 from hil.rig import Rig
 from hil.telemetry.nodes import CONTROLLER_TYPES, RIG_TYPES, ControllerTelemetry, RigTelemetry
 from hil.telemetry.publisher import TelemetryPublisher
+from hil.telemetry.recorder_process import RecorderProcess, RecordingSummary
 from hil.wiring import Wiring
 
 FREE_RUN_AFTER_LOSS_S = 0.1
@@ -59,6 +60,7 @@ class HilResult:
     """Per node, what went wrong (empty when the run completed)."""
     wall_s: float
     interrupted: bool = False
+    recording: RecordingSummary | None = None
 
     @property
     def fell(self) -> bool:
@@ -233,8 +235,13 @@ class HilSession:
         experiment: Experiment,
         can_log: str | None = None,
         progress: Callable[[int, int], None] | None = None,
+        record: Path | None = None,
         **controller_options: Any,
     ) -> None:
+        """`record`: an MCAP file for the run's telemetry (needs telemetry enabled)."""
+        if record is not None and not experiment.telemetry.enabled:
+            raise ConfigError("recording needs telemetry: telemetry.enabled is false")
+        self.record = record
         self.experiment = experiment
         wiring = experiment.load_wiring()
         self.run_id = f"hil-{uuid.uuid4().hex[:8]}"
@@ -376,11 +383,33 @@ class HilSession:
         return self._result(reports, errors, interrupted)
 
     def run(self) -> HilResult:
-        if self.bus.kind == "virtual":
-            self._started = time.perf_counter()
-            return self._run_in_process()
-        self.start()
-        return self.wait()
+        """The whole run; with `record`, a recorder process is up before the first tick (the
+        nodes wait until it hears every key) and finishes its file after the last."""
+        recorder = None
+        if self.record is not None:
+            recorder = RecorderProcess(self.record, list(self.experiment.telemetry.listen.values()))
+            recorder.start()
+            telemetry = self.experiment.telemetry.model_copy(
+                update={
+                    "wait_for_subscribers_s": max(
+                        30.0, self.experiment.telemetry.wait_for_subscribers_s
+                    )
+                }
+            )
+            self.experiment = self.experiment.model_copy(update={"telemetry": telemetry})
+        try:
+            if self.bus.kind == "virtual":
+                self._started = time.perf_counter()
+                result = self._run_in_process()
+            else:
+                self.start()
+                result = self.wait()
+        finally:
+            if recorder is not None:
+                summary = recorder.stop()
+        if recorder is not None:
+            result.recording = summary
+        return result
 
     def _result(
         self, reports: dict[str, Any], errors: dict[str, str], interrupted: bool

@@ -56,8 +56,9 @@ class TelemetryPublisher:
             self._sequence[message_type.name] = 0
         self._token = self.session.liveliness().declare_token(f"{base}/nodes/{role}")
         info = json.dumps({"role": role, "robot": robot, **metadata}, default=str)
+        info_key = f"{base}/nodes/{role}/info"
         self._queryable = self.session.declare_queryable(
-            f"{base}/nodes/{role}/info", lambda query: query.reply(query.key_expr, info)
+            info_key, lambda query: query.reply(info_key, info)
         )
         warmup = self.session.declare_publisher(f"{config.prefix}-warmup/{robot}/{role}")
         for _ in range(WARMUP_PUTS):

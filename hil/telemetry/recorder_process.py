@@ -1,0 +1,82 @@
+"""`hil run --record FILE.mcap`: a recorder in its own (spawned) process, subscribed before the
+nodes publish their first message, stopped after they have finished. A slow or dead recorder
+cannot stall a real-time loop (its publishers drop); in lock-step the nodes wait for it."""
+
+import multiprocessing as mp
+import time
+from dataclasses import dataclass
+from multiprocessing.process import BaseProcess
+from pathlib import Path
+from typing import Any
+
+from hil.errors import HilError, HilTimeout
+
+READY_TIMEOUT_S = 30.0
+STOP_TIMEOUT_S = 60.0
+
+
+@dataclass(frozen=True)
+class RecordingSummary:
+    path: str
+    messages: int
+    lost: int
+    """Messages missing by sequence number (every key counted from its sequence 0)."""
+    bad: int
+    problems: tuple[str, ...]
+
+
+def _recorder_main(path: str, connect: list[str], ready: Any, stop: Any, results: Any) -> None:
+    from hil.telemetry.record import record
+    from hil.telemetry.subscribe import Subscription
+
+    try:
+        subscription = Subscription(connect)
+        ready.set()
+        record(Path(path), subscription, stop.is_set)
+        accounts = subscription.accounts.values()
+        results.put(
+            RecordingSummary(
+                path,
+                sum(a.count for a in accounts),
+                sum(a.lost for a in accounts),
+                sum(a.bad for a in accounts),
+                tuple(subscription.problems),
+            )
+        )
+        subscription.close()
+    except KeyboardInterrupt:
+        results.put(None)
+    except Exception as exc:  # reported by stop()
+        results.put(f"{type(exc).__name__}: {exc}")
+
+
+class RecorderProcess:
+    def __init__(self, path: Path, connect: list[str]) -> None:
+        context = mp.get_context("spawn")
+        self._ready, self._stop, self._results = context.Event(), context.Event(), context.Queue()
+        self.process: BaseProcess = context.Process(
+            target=_recorder_main,
+            name="hil-recorder",
+            args=(str(path), connect, self._ready, self._stop, self._results),
+        )
+
+    def start(self) -> None:
+        self.process.start()
+        deadline = time.monotonic() + READY_TIMEOUT_S
+        while not self._ready.wait(0.1):
+            if not self.process.is_alive() or time.monotonic() > deadline:
+                raise HilTimeout(f"the recorder did not start within {READY_TIMEOUT_S:g} s")
+
+    def stop(self) -> RecordingSummary:
+        self._stop.set()
+        try:
+            outcome = self._results.get(timeout=STOP_TIMEOUT_S)
+        except Exception as exc:
+            raise HilError(f"the recorder did not finish its file: {exc}") from exc
+        finally:
+            self.process.join(5.0)
+            if self.process.is_alive():
+                self.process.terminate()
+        if not isinstance(outcome, RecordingSummary):
+            raise HilError(f"the recorder failed: {outcome}")
+        return outcome

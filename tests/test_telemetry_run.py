@@ -1,0 +1,159 @@
+"""Telemetry of real runs: a recorder in its own process receives every message of a 10 s
+lock-step run and the MCAP file reads back with the mcap library, schemas included; killing a
+subscriber mid-run changes nothing in the run; a recorder killed hard leaves a readable file;
+undecodable payloads are counted and reported once per key."""
+
+import json
+import signal
+import socket
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+from mcap.reader import make_reader
+
+from hil.experiment import Experiment
+from hil.session import HilSession
+from hil.telemetry.config import TelemetryConfig, open_session
+from hil.telemetry.record import read_recording
+from hil.telemetry.subscribe import Subscription
+from hil.walk_run import WalkConfig
+
+PER_TICK_KEYS = (
+    "joints/command",
+    "controller/qp",
+    "gait/state",
+    "drivers/state",
+    "ground_truth/state",
+)
+
+
+def _free_port() -> int:
+    with socket.socket() as probe:
+        probe.bind(("127.0.0.1", 0))
+        port: int = probe.getsockname()[1]
+        return port
+
+
+def _experiment(duration_s: float) -> Experiment:
+    listen = {role: f"tcp/127.0.0.1:{_free_port()}" for role in ("controller", "rig")}
+    return Experiment(
+        walk=WalkConfig(duration_s=duration_s), telemetry=TelemetryConfig(listen=listen)
+    )
+
+
+def _subscriber(command: str, experiment: Experiment, *args: str) -> subprocess.Popen[str]:
+    connect = [a for e in experiment.telemetry.listen.values() for a in ("--connect", e)]
+    return subprocess.Popen(
+        [
+            sys.executable,
+            "-c",
+            "from hil.cli import main; main()",
+            "telemetry",
+            command,
+            *args,
+            *connect,
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+
+
+def test_recorder_receives_every_message_of_a_lockstep_run(tmp_path: Path) -> None:
+    path = tmp_path / "run.mcap"
+    result = HilSession(_experiment(10.0), record=path).run()
+    assert result.ok and result.recording is not None
+    assert result.recording.lost == 0 and result.recording.bad == 0
+    with path.open("rb") as stream:
+        reader = make_reader(stream)
+        summary = reader.get_summary()
+        assert summary is not None
+        schemas = {s.name: json.loads(s.data) for s in summary.schemas.values()}
+        topics = {c.topic: c for c in summary.channels.values()}
+        counts = summary.statistics.channel_message_counts if summary.statistics else {}
+        for suffix in PER_TICK_KEYS:
+            channel = topics[f"hil/rabbit/{suffix}"]
+            assert counts[channel.id] == 10_000, suffix
+            assert channel.message_encoding == "json"
+            assert summary.schemas[channel.schema_id].encoding == "jsonschema"
+        assert "torque_command_nm" in schemas["joints/command"]["properties"]
+        sequences = [
+            m.sequence for _, c, m in reader.iter_messages(topics=["hil/rabbit/gait/state"])
+        ]
+    assert sequences == list(range(10_000))
+    recording = read_recording(path)
+    assert json.loads(recording.metadata["run_info"]["controller"])["mode"] == "lockstep"
+    events = [m["kind"] for m in recording.messages["hil/rabbit/events/log"]]
+    assert "release" in events and events.count("touchdown") >= 15
+
+
+def test_killing_a_subscriber_mid_run_changes_nothing() -> None:
+    baseline = HilSession(_experiment(4.0)).run()
+    experiment = _experiment(4.0)
+    subscriber = _subscriber("stats", experiment)
+    try:
+        session = HilSession(experiment)
+        killer = _kill_after(subscriber, seconds=4.0)
+        result = session.run()
+    finally:
+        subscriber.kill()
+        subscriber.wait()
+        killer.join()
+    assert baseline.ok and result.ok
+    assert baseline.rig is not None and result.rig is not None
+    np.testing.assert_array_equal(result.rig.com_x_m, baseline.rig.com_x_m)
+
+
+def _kill_after(process: subprocess.Popen[str], seconds: float) -> threading.Thread:
+    def kill() -> None:
+        time.sleep(seconds)
+        process.send_signal(signal.SIGKILL)
+
+    thread = threading.Thread(target=kill)
+    thread.start()
+    return thread
+
+
+def test_a_recorder_killed_hard_leaves_a_readable_file(tmp_path: Path) -> None:
+    path = tmp_path / "killed.mcap"
+    experiment = _experiment(3.0)
+    recorder = _subscriber("record", experiment, str(path))
+    try:
+        killer = _kill_after(recorder, seconds=5.0)
+        HilSession(experiment).run()
+    finally:
+        killer.join()
+        recorder.wait()
+    assert recorder.returncode == -signal.SIGKILL
+    recording = read_recording(path)
+    assert not recording.complete
+    joints = recording.messages["hil/rabbit/joints/command"]
+    assert len(joints) > 100
+    sequences = [m["sequence"] for m in joints]
+    assert sequences == list(range(sequences[0], sequences[0] + len(sequences)))
+
+
+def test_undecodable_payloads_are_counted_and_reported_once_per_key() -> None:
+    port = _free_port()
+    publisher = open_session([f"tcp/127.0.0.1:{port}"], [])
+    subscription = Subscription([f"tcp/127.0.0.1:{port}"])
+    try:
+        key = "hil/test/joints/command"
+        pub = publisher.declare_publisher(key)
+        deadline = time.monotonic() + 10
+        while not pub.matching_status.matching:  # type: ignore[attr-defined]
+            assert time.monotonic() < deadline
+            time.sleep(0.01)
+        for payload in (b"HT\x09" + bytes(40), b"short", b"HT\x09" + bytes(40)):
+            pub.put(payload)
+        assert subscription.receive(1.0) is None
+        account = subscription.accounts[key]
+        assert account.bad == 3 and account.count == 0
+        assert len(subscription.problems) == 1 and "schema version 9" in subscription.problems[0]
+    finally:
+        subscription.close()
+        publisher.close()  # type: ignore[no-untyped-call]
