@@ -1,11 +1,13 @@
 """The subscribers' side: a Zenoh session that connects to the nodes' endpoints and hands out
 decoded messages in arrival order, keeping per-key accounts (count, sequence gaps, latency).
 
-Samples are queued by Zenoh's own thread (a FIFO channel; nothing runs in a callback), so a
-slow consumer only grows the queue. A payload that does not decode is counted per key and
-reported once per key, then skipped.
+Zenoh's thread only stamps each sample's arrival and queues it (the callback does nothing
+else, as Zenoh asks); decoding and accounting happen in the consumer, so a slow consumer only
+grows the queue. A payload that does not decode is counted per key and reported once per key,
+then skipped.
 """
 
+import queue
 import time
 from collections.abc import Iterator
 from dataclasses import dataclass, field
@@ -15,7 +17,6 @@ import zenoh
 from hil.telemetry.config import DEFAULT_LISTEN, open_session
 from hil.telemetry.schema import Telemetry, TelemetryError, decode
 
-QUEUE_CAPACITY = 1 << 17
 DEFAULT_CONNECT = tuple(DEFAULT_LISTEN.values())
 
 
@@ -48,8 +49,10 @@ class Arrival:
 class Subscription:
     def __init__(self, connect: list[str], key: str = "hil/**") -> None:
         self.session = open_session([], connect)
+        self._queue: queue.SimpleQueue[tuple[int, zenoh.Sample]] = queue.SimpleQueue()
+        put = self._queue.put
         self._subscriber = self.session.declare_subscriber(
-            key, zenoh.handlers.FifoChannel(QUEUE_CAPACITY)
+            key, lambda sample: put((time.time_ns(), sample))
         )
         self.accounts: dict[str, KeyAccount] = {}
         self.problems: list[str] = []
@@ -73,26 +76,28 @@ class Subscription:
     def receive(self, timeout_s: float) -> Arrival | None:
         """The next decodable message, or None when `timeout_s` passes with none."""
         deadline = time.monotonic() + timeout_s
-        while True:
-            sample = self._subscriber.try_recv()
-            if sample is None:
-                if time.monotonic() >= deadline:
-                    return None
-                time.sleep(0.0005)
-                continue
-            arrival = self._account(sample)
+        while (remaining := deadline - time.monotonic()) > 0.0:
+            try:
+                arrival_ns, sample = self._queue.get(timeout=remaining)
+            except queue.Empty:
+                return None
+            arrival = self._account(arrival_ns, sample)
             if arrival is not None:
                 return arrival
+        return None
 
     def drain(self) -> Iterator[Arrival]:
         """Every message queued now."""
-        while (sample := self._subscriber.try_recv()) is not None:
-            arrival = self._account(sample)
+        while True:
+            try:
+                arrival_ns, sample = self._queue.get_nowait()
+            except queue.Empty:
+                return
+            arrival = self._account(arrival_ns, sample)
             if arrival is not None:
                 yield arrival
 
-    def _account(self, sample: zenoh.Sample) -> Arrival | None:
-        now_ns = time.time_ns()
+    def _account(self, now_ns: int, sample: zenoh.Sample) -> Arrival | None:
         key = str(sample.key_expr)
         account = self.accounts.setdefault(key, KeyAccount())
         try:
