@@ -134,6 +134,45 @@ def plot(path: Path, out_dir: Path) -> None:
         click.echo(f"wrote {written}")
 
 
+@telemetry.command()
+@_connect
+@_key
+@_duration
+@click.option("--port", type=int, default=8765, show_default=True, help="WebSocket port.")
+def live(connect: tuple[str, ...], key: str, duration_s: float | None, port: int) -> None:
+    """A live view: a Foxglove WebSocket server (foxglove-sdk) forwarding every key as a JSON
+    channel; open Foxglove, "Open connection", ws://localhost:PORT."""
+    import foxglove
+
+    from hil.telemetry.schema import json_schema
+
+    subscription = Subscription(list(connect), key)
+    server = foxglove.start_server(name="qp-hil", port=port)
+    click.echo(f"Foxglove WebSocket server on ws://127.0.0.1:{server.port}", err=True)
+    channels: dict[str, foxglove.Channel] = {}
+    forwarded = 0
+    end = _until(duration_s)
+    try:
+        while time.monotonic() < end:
+            arrival = subscription.receive(0.1)
+            if arrival is None:
+                continue
+            channel = channels.get(arrival.key)
+            if channel is None:
+                schema = json_schema(arrival.message.type)
+                channel = foxglove.Channel(arrival.key, schema=schema, message_encoding="json")
+                channels[arrival.key] = channel
+            channel.log(to_json_values(arrival.message), log_time=arrival.arrival_ns)
+            forwarded += 1
+    except KeyboardInterrupt:
+        pass
+    finally:
+        server.stop()
+        click.echo(f"forwarded {forwarded} messages on {len(channels)} channels")
+        _report_problems(subscription)
+        subscription.close()
+
+
 def _report_problems(subscription: Subscription) -> None:
     for problem in subscription.problems:
         click.echo(f"skipped undecodable messages: {problem}", err=True)

@@ -157,3 +157,22 @@ def test_undecodable_payloads_are_counted_and_reported_once_per_key() -> None:
     finally:
         subscription.close()
         publisher.close()  # type: ignore[no-untyped-call]
+
+
+def test_echo_stats_and_live_view_follow_a_run() -> None:
+    experiment = _experiment(2.0)
+    port = str(_free_port())
+    followers = {
+        "echo": _subscriber("echo", experiment, "--key", "hil/*/gait/**", "--duration", "14"),
+        "stats": _subscriber("stats", experiment, "--duration", "14"),
+        "live": _subscriber("live", experiment, "--port", port, "--duration", "14"),
+    }
+    time.sleep(2.0)  # the subscribers connect (Zenoh retries until the nodes listen)
+    assert HilSession(experiment).run().ok
+    out = {name: p.communicate(timeout=60)[0] for name, p in followers.items()}
+    gait_lines = [line for line in out["echo"].splitlines() if line.startswith("hil/rabbit/gait")]
+    assert len(gait_lines) > 1000 and "'stance':" in gait_lines[-1]
+    assert all("/joints/" not in line for line in out["echo"].splitlines())
+    stats_rows = {line.split()[0]: line.split() for line in out["stats"].splitlines()[1:]}
+    assert int(stats_rows["hil/rabbit/joints/command"][1]) > 1000
+    assert "forwarded" in out["live"] and " on 7 channels" in out["live"]

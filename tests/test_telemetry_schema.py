@@ -72,3 +72,16 @@ def test_bad_payloads_are_named() -> None:
         decode(good[:-3])
     with pytest.raises(TelemetryError, match="2 trailing bytes"):
         decode(good + b"\x00\x00")
+
+
+def test_the_written_schema_lists_every_field() -> None:
+    """docs/telemetry.md is the schema a non-Python client reads: it must match the code."""
+    from pathlib import Path
+
+    text = (Path(__file__).parents[1] / "docs" / "telemetry.md").read_text()
+    for message_type in MESSAGE_TYPES.values():
+        heading = f"### {message_type.type_id}: `<prefix>/<robot>/{message_type.name}`"
+        assert heading in text, heading
+        section = text.split(heading, 1)[1].split("###", 1)[0]
+        for f in message_type.fields:
+            assert f"| `{f.name}` | {f.kind} |" in section, (message_type.name, f.name)
