@@ -28,8 +28,11 @@ def _us(values_s: np.ndarray) -> str:
     return f"{np.median(a):>8.0f}{np.percentile(a, 99):>8.0f}{a.max():>9.0f}"
 
 
-def _run(kind: str, mode: str, duration_s: float, dt_s: float = 0.001) -> HilResult:
-    walk = WalkConfig(duration_s=duration_s, dt_s=dt_s)
+def _run(
+    kind: str, mode: str, duration_s: float, dt_s: float = 0.001, held: bool = False
+) -> HilResult:
+    hold_s = duration_s + 1.0 if held else WalkConfig().hold_s
+    walk = WalkConfig(duration_s=duration_s, dt_s=dt_s, hold_s=hold_s)
     return HilSession(Experiment(mode=mode, bus={"kind": kind}, walk=walk)).run()
 
 
@@ -46,15 +49,17 @@ def lockstep_table(duration_s: float) -> None:
         )
 
 
-def realtime_table(duration_s: float, dt_s: float) -> None:
-    result = _run("udp_multicast", "realtime", duration_s, dt_s)
+def realtime_table(duration_s: float, dt_s: float, held: bool = False) -> None:
+    """`held`: the robot stays on the gantry under the standby PD (every tick's I/O and
+    estimation, no QP), so that the run lasts its whole duration whatever the misses do."""
+    result = _run("udp_multicast", "realtime", duration_s, dt_s, held)
     controller, rig = result.controller, result.rig
     assert controller is not None and rig is not None
     stats = controller.stats
     ticks = max(controller.ticks, 1)
     print(
-        f"\nReal time over udp_multicast, TSC-QP at {1 / dt_s:.0f} Hz, {duration_s:g} s: "
-        f"{outcome(result)}"
+        f"\nReal time over udp_multicast, TSC-QP at {1 / dt_s:.0f} Hz, {duration_s:g} s"
+        f"{', held on the gantry (standby)' if held else ', walking'}: {outcome(result)}"
     )
     print(
         f"deadline misses {stats.deadline_misses} of {ticks} ticks "
@@ -127,6 +132,7 @@ def main() -> None:
     print(machine_line())
     machine_floor(args.realtime_s)
     lockstep_table(args.lockstep_s)
+    realtime_table(args.realtime_s, 0.001, held=True)
     for dt_s in (0.001, 0.002):
         realtime_table(args.realtime_s, dt_s)
 
