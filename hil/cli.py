@@ -2,6 +2,7 @@
 
 import click
 
+from hil.calibration_cli import calibrate_command
 from hil.motors_cli import motors
 from hil.run_cli import run
 from hil.telemetry_cli import telemetry
@@ -18,6 +19,7 @@ def cli() -> None:
 cli.add_command(run)
 cli.add_command(telemetry)
 cli.add_command(motors)
+cli.add_command(calibrate_command)
 cli.add_command(walk)
 
 

@@ -5,19 +5,15 @@ the HIL run is compared with the direct loop."""
 
 from pathlib import Path
 
-import can
-import numpy as np
 import pytest
+from frame_log import TOLERANCE_NM, command_excess_nm
 
 from hil.direct import run_direct
 from hil.experiment import Experiment
 from hil.run_summary import comparison_rows, distance_m, hil_mean_speed_m_s
 from hil.session import HilResult, HilSession
 from hil.walk_run import WalkConfig, WalkLog
-from motor_models.envelope import TorqueEnvelope
-from motor_models.protocols.mit import MitCodec, parse_special
-from motor_models.spec import MitProtocol
-from motor_models.thermal import derating
+from hil.wiring import Wiring
 
 SPEED_M_S = 0.5
 
@@ -91,35 +87,9 @@ def test_logged_commands_stay_inside_the_envelope_at_the_replied_speeds(
 ) -> None:
     """Decode the candump log frame by frame: each torque command against the envelope at the
     speed (and temperature) its motor's latest reply reported."""
-    log = runs["virtual_log"]
-    assert isinstance(log, Path)
-    wiring = runs["wiring"]
-    motors = {(j.bus, j.can_id): j.motor for j in wiring.joints}  # type: ignore[attr-defined]
-    codecs = {key: MitCodec(m.protocol) for key, m in motors.items()}
-    envelopes = {key: TorqueEnvelope([m.envelope]) for key, m in motors.items()}
-    replied: dict[tuple[str, int], tuple[float, float]] = {}
-    checked = 0
-    worst = -np.inf
-    for message in can.LogReader(str(log)):
-        key = (message.channel, message.arbitration_id)
-        if message.is_rx:
-            if message.arbitration_id == 0:  # MIT replies come on the master id
-                key = (message.channel, message.data[0])
-                reply = codecs[key].decode_reply(message.data)
-                replied[key] = (reply.velocity_rad_s, float(reply.temperature_c or 25.0))
-            continue
-        if parse_special(message.data) is not None or key not in replied:
-            continue
-        command = codecs[key].decode_command(message.data)
-        omega, temperature = replied[key]
-        thermal = motors[key].thermal
-        scale = derating([thermal], [temperature]) if thermal is not None else None
-        lower, upper = envelopes[key].bounds([omega], scale)
-        assert isinstance(motors[key].protocol, MitProtocol)
-        tolerance = 0.25  # 12-bit torque (0.05 N·m) and speed (0.01 rad/s × 15 N·m·s/rad)
-        excess = max(command.torque_nm - upper[0], lower[0] - command.torque_nm)
-        worst = max(worst, excess)
-        assert excess <= tolerance, (message, command, omega, lower, upper)
-        checked += 1
-    assert checked >= 4 * 9_000
-    print(f"checked {checked} commands; worst excess over the envelope {worst:.3f} N·m")
+    log, wiring = runs["virtual_log"], runs["wiring"]
+    assert isinstance(log, Path) and isinstance(wiring, Wiring)
+    excess = command_excess_nm(log, wiring)
+    assert excess.size >= 4 * 9_000
+    assert excess.max() <= TOLERANCE_NM
+    print(f"checked {excess.size} commands; worst excess over the envelope {excess.max():.3f} N·m")

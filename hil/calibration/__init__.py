@@ -1,0 +1,1 @@
+"""Motor-limit calibration: the emulated dynamometer bench, the sweep over CAN, the fit."""

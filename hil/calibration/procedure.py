@@ -1,0 +1,82 @@
+"""One calibration from sweep to file: sweep over CAN, fit, write the calibration file in the
+catalog's schema (atomically: a temporary file renamed into place only after a complete,
+valid fit, so an aborted sweep leaves no half-file), plot."""
+
+import datetime
+import os
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+import yaml
+
+from hil.calibration.fit import Fit, fit_envelope
+from hil.calibration.sweep import BenchClient, SweepPlan, SweepResult, run_sweep
+from hil.plots.calibration import plot_calibration
+from motor_models.spec import Calibration, MotorSpec, load_motor_spec
+
+
+@dataclass(frozen=True)
+class CalibrationReport:
+    spec: MotorSpec
+    """The calibrated motor (the file's content)."""
+    fit: Fit
+    sweep: SweepResult
+    path: Path
+    plot: Path | None
+
+
+def calibrated_spec(datasheet: MotorSpec, fit: Fit, serial: str, plan: SweepPlan) -> MotorSpec:
+    today = datetime.date.today().isoformat()
+    method = (
+        f"hil calibrate: dynamometer sweep over CAN, {len(plan.speeds_rad_s)} speeds up to "
+        f"{max(plan.speeds_rad_s):.2f} rad/s in both directions, torque levels "
+        f"{', '.join(f'{x:g}' for x in plan.torque_levels)} of the command range, "
+        "saturated samples fitted per direction"
+    )
+    return datasheet.model_copy(
+        update={
+            "name": f"{datasheet.name} #{serial}",
+            "sources": [*datasheet.sources, f"calibrated {today}, unit {serial} (hil calibrate)"],
+            "envelope": fit.envelope,
+            "calibration": Calibration(
+                unit_serial=serial, date=today, method=method, fit_rms_error_nm=fit.rms_error_nm
+            ),
+        }
+    )
+
+
+def write_spec(spec: MotorSpec, path: Path) -> None:
+    """Write, read back and validate, then rename into place."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    temporary = path.with_name(f".{path.name}.partial")
+    document = spec.model_dump(mode="json", exclude_none=True)
+    temporary.write_text(yaml.safe_dump(document, sort_keys=False, allow_unicode=True))
+    try:
+        load_motor_spec(temporary)
+        os.replace(temporary, path)
+    finally:
+        temporary.unlink(missing_ok=True)
+
+
+def calibrate(
+    datasheet: MotorSpec,
+    client: BenchClient,
+    plan: SweepPlan,
+    serial: str,
+    path: Path,
+    plot_path: Path | None = None,
+    progress: Callable[[int, int], None] | None = None,
+) -> CalibrationReport:
+    """`datasheet`: what the tool knows of the motor (initial guesses, continuous torque)."""
+    sweep = run_sweep(client, plan, progress)
+    fit = fit_envelope(
+        sweep.samples, datasheet.envelope.continuous_torque_nm, client.codec.ranges.torque_max_nm
+    )
+    spec = calibrated_spec(datasheet, fit, serial, plan)
+    write_spec(spec, path)
+    plot = None
+    if plot_path is not None:
+        title = f"{spec.name}: calibrated envelope (fit RMS {fit.rms_error_nm:.3f} N·m)"
+        plot = plot_calibration(sweep.samples, fit.envelope, datasheet.envelope, title, plot_path)
+    return CalibrationReport(spec, fit, sweep, path, plot)

@@ -1,0 +1,190 @@
+"""Motor-limit calibration over CAN: a hidden envelope (±20% per parameter off the datasheet)
+is recovered; a walk with the calibration file in the wiring respects it at every tick; a bad
+sweep aborts cleanly, leaving the motor at zero torque and no file."""
+
+from pathlib import Path
+
+import pytest
+import yaml
+from click.testing import CliRunner
+from frame_log import TOLERANCE_NM, command_excess_nm
+
+from hil.bus import BusConfig, BusPort, open_ports
+from hil.calibration.dyno import BenchFaults, DynoBench, spread_unit
+from hil.calibration.fit import FitError, fit_envelope
+from hil.calibration.procedure import calibrate
+from hil.calibration.sweep import (
+    BenchClient,
+    CalibrationAborted,
+    default_plan,
+    run_sweep,
+    with_torque_range,
+)
+from hil.cli import cli
+from hil.experiment import Experiment
+from hil.session import HilSession
+from hil.walk_run import WalkConfig
+from motor_models.catalog import default_catalog
+from motor_models.envelope import TorqueEnvelope
+from motor_models.protocols.mit import MitCodec, MitSpecial
+from motor_models.spec import MitProtocol, MotorSpec, load_motor_spec
+
+DATASHEET = default_catalog()["RABBIT-HD50"]
+RANGE_NM = 150.0  # the driver's MIT torque range for calibration: above any +20% peak
+WIRING = Path(__file__).parents[1] / "configs/robots/rabbit_wiring.yaml"
+
+
+def _bench(
+    unit: MotorSpec, name: str, faults: BenchFaults | None = None, **kwargs: float
+) -> tuple[DynoBench, BenchClient, list[BusPort]]:
+    config = BusConfig().resolved(("bench",), name)
+    bench_port, tool_port = (
+        open_ports(config, "bench")["bench"],
+        open_ports(config, "tool")["bench"],
+    )
+    bench = DynoBench(
+        with_torque_range(unit, RANGE_NM), 1, bench_port, faults or BenchFaults(), **kwargs
+    )
+    client = BenchClient(with_torque_range(DATASHEET, RANGE_NM), 1, tool_port, bench.serve)
+    return bench, client, [bench_port, tool_port]
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_a_hidden_envelope_is_recovered_over_can(seed: int, tmp_path: Path) -> None:
+    unit = spread_unit(DATASHEET, seed)  # known to the bench only
+    bench, client, ports = _bench(unit, f"recover{seed}")
+    try:
+        report = calibrate(DATASHEET, client, default_plan(client.spec), "u1", tmp_path / "c.yaml")
+    finally:
+        for port in ports:
+            port.close()
+    for name in ("positive", "negative"):
+        true, fitted = getattr(unit.envelope, name), getattr(report.fit.envelope, name)
+        assert fitted.peak_torque_nm == pytest.approx(true.peak_torque_nm, rel=0.02)
+        assert fitted.no_load_speed_rad_s == pytest.approx(true.no_load_speed_rad_s, rel=0.02)
+        assert fitted.knee_speed_rad_s == pytest.approx(true.knee_speed_rad_s, rel=0.05)
+        assert fitted.braking_limit_nm == pytest.approx(true.braking_limit_nm, rel=0.02)
+    written = load_motor_spec(tmp_path / "c.yaml")
+    assert written.envelope == report.fit.envelope
+    assert written.calibration is not None and written.calibration.unit_serial == "u1"
+    assert written.protocol == DATASHEET.protocol  # the robot's driver range, not the bench's
+    assert not bench.driver.active and bench.driver.torque_nm == 0.0
+
+
+def test_a_walk_with_the_calibrated_file_respects_it(tmp_path: Path) -> None:
+    unit = spread_unit(DATASHEET, 3)  # positive peak 80.5 N·m: below the datasheet's 90
+    _, client, ports = _bench(unit, "walk")
+    try:
+        calibration = tmp_path / "rabbit_unit3.yaml"
+        calibrate(DATASHEET, client, default_plan(client.spec), "u3", calibration)
+    finally:
+        for port in ports:
+            port.close()
+    wiring = yaml.safe_load(WIRING.read_text())
+    wiring["robot"] = str(WIRING.parent / wiring["robot"])
+    for entry in wiring["joints"].values():
+        del entry["motor"]
+        entry["calibration"] = calibration.name
+    wiring_path = tmp_path / "wiring.yaml"
+    wiring_path.write_text(yaml.safe_dump(wiring))
+    log = tmp_path / "walk.log"
+    experiment = Experiment(wiring=wiring_path, walk=WalkConfig(duration_s=6.0))
+    result = HilSession(experiment, can_log=str(log)).run()
+    assert result.ok, result.errors
+    loaded = experiment.load_wiring()
+    assert all(j.motor.calibration is not None for j in loaded.joints)
+    excess = command_excess_nm(log, loaded)
+    assert excess.max() <= TOLERANCE_NM
+    binding = (abs(excess) < TOLERANCE_NM).sum()
+    assert binding > 100, "the calibrated envelope never bound: the test would prove nothing"
+    assert result.rig is not None
+    calibrated = TorqueEnvelope([load_motor_spec(calibration).envelope])
+    for row, speeds in zip(result.rig.torque_nm, result.rig.joint_velocity_rad_s, strict=True):
+        for tau, omega in zip(row, speeds, strict=True):  # the rig's drivers applied it too
+            lower, upper = calibrated.bounds([omega])
+            assert lower[0] - 1e-6 <= tau <= upper[0] + 1e-6
+
+
+@pytest.mark.parametrize(
+    ("faults", "message"),
+    [
+        (BenchFaults(stop_answering_after=700), "stopped answering"),
+        (BenchFaults(fault_after=900), "driver fault over_temperature"),
+    ],
+)
+def test_a_bad_sweep_aborts_at_zero_torque_and_writes_nothing(
+    faults: BenchFaults, message: str, tmp_path: Path
+) -> None:
+    bench, client, ports = _bench(spread_unit(DATASHEET, 1), f"bad{message[:4]}", faults)
+    out = tmp_path / "never.yaml"
+    try:
+        with pytest.raises(CalibrationAborted, match=message):
+            calibrate(DATASHEET, client, default_plan(client.spec), "u", out)
+    finally:
+        for port in ports:
+            port.close()
+    assert list(tmp_path.iterdir()) == []  # no file, no partial file
+    codec = MitCodec(client.spec.protocol)  # type: ignore[arg-type]
+    zero, _, exit_frame = client.sent[-3:]
+    assert codec.decode_command(zero.data).torque_nm == pytest.approx(0.0, abs=0.05)
+    assert exit_frame.data == MitSpecial.EXIT_MOTOR_MODE.frame_data
+    if faults.fault_after is not None:  # the driver still listens: it is at rest
+        assert not bench.driver.active and bench.driver.torque_nm == 0.0
+
+
+def test_a_hot_motor_is_cooled_down_and_the_fit_holds() -> None:
+    unit = spread_unit(DATASHEET, 2)
+    assert unit.thermal is not None and DATASHEET.thermal is not None
+    fast = unit.thermal.model_copy(update={"thermal_time_constant_s": 2.0})
+    unit = unit.model_copy(update={"thermal": fast})
+    start = DATASHEET.thermal.derating_start_c - 2.0
+    _, client, ports = _bench(unit, "hot", start_temperature_c=start)
+    try:
+        sweep = run_sweep(client, default_plan(client.spec))
+    finally:
+        for port in ports:
+            port.close()
+    assert sweep.cool_downs >= 1
+    assert max(s.temperature_c for s in sweep.samples) < DATASHEET.thermal.derating_start_c - 4
+    fit = fit_envelope(sweep.samples, 40.0, RANGE_NM)
+    assert fit.envelope.positive.peak_torque_nm == pytest.approx(
+        unit.envelope.positive.peak_torque_nm, rel=0.02
+    )
+
+
+def test_a_plateau_at_the_command_range_is_not_taken_for_the_peak() -> None:
+    unit = spread_unit(DATASHEET, 2)  # positive peak 106 N·m > the catalog's ±100 N·m range
+    assert isinstance(DATASHEET.protocol, MitProtocol)
+    config = BusConfig().resolved(("bench",), "plateau")
+    bench_port, tool_port = (
+        open_ports(config, "bench")["bench"],
+        open_ports(config, "tool")["bench"],
+    )
+    bench = DynoBench(unit, 1, bench_port)
+    client = BenchClient(DATASHEET, 1, tool_port, bench.serve)
+    try:
+        sweep = run_sweep(client, default_plan(DATASHEET))
+    finally:
+        bench_port.close()
+        tool_port.close()
+    with pytest.raises(FitError, match=r"delivered the whole command range \(100 N·m\)"):
+        fit_envelope(sweep.samples, 40.0, DATASHEET.protocol.torque_max_nm)
+
+
+def test_calibrate_command_writes_the_file_and_the_plot(tmp_path: Path) -> None:
+    out, plot = tmp_path / "cal.yaml", tmp_path / "cal.png"
+    args = [
+        "calibrate",
+        "RABBIT-HD50",
+        "--torque-range",
+        "150",
+        "-o",
+        str(out),
+        "--plot",
+        str(plot),
+    ]
+    result = CliRunner().invoke(cli, [*args, "--bench-spread", "4", "--serial", "SN42"])
+    assert result.exit_code == 0, result.output
+    assert "fit RMS error" in result.output and "no-load rad/s" in result.output
+    assert load_motor_spec(out).name == "RABBIT-HD50 #SN42"
+    assert plot.read_bytes()[:4] == b"\x89PNG"
