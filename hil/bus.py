@@ -11,8 +11,10 @@ the port tags what it sends (the frame's `channel` field travels in the packet) 
 own tags on receipt.
 """
 
+import errno
 import os
 import socket
+import time
 from dataclasses import dataclass
 from typing import Any, Literal
 
@@ -26,6 +28,9 @@ BusKind = Literal["virtual", "udp_multicast", "socketcan"]
 UDP_GROUP_PREFIX = "239.74.163."
 """Administratively scoped IPv4 multicast (python-can's default group is 239.74.163.2)."""
 UDP_FIRST_GROUP = 2
+ENOBUFS_RETRY_S = 0.005
+"""How long a send refused with ENOBUFS is retried before it is an error."""
+ENOBUFS_BACKOFF_S = 0.0001
 
 
 class BusConfig(BaseModel):
@@ -78,6 +83,8 @@ class PortCounters:
     received: int = 0
     echoes_dropped: int = 0
     """Own frames handed back by udp_multicast's loopback and dropped."""
+    enobufs: int = 0
+    """SocketCAN sends refused with ENOBUFS (transmit queue full) and retried."""
 
 
 def to_message(frame: CanFrame | can.Message, **fields: Any) -> can.Message:
@@ -106,10 +113,26 @@ class BusPort:
     def send(self, frame: CanFrame) -> can.Message:
         """Send one frame; returns the message as sent (for logs)."""
         message = to_message(frame, channel=self._tag, check=True)
-        try:
-            self.bus.send(message)
-        except can.CanError as exc:
-            raise BusError(f"{self.name}: send {frame} failed: {exc}") from exc
+        deadline: float | None = None
+        while True:
+            try:
+                self.bus.send(message)
+                break
+            except can.CanOperationError as exc:
+                if getattr(exc, "error_code", None) != errno.ENOBUFS:
+                    raise BusError(f"{self.name}: send {frame} failed: {exc}") from exc
+                self.counters.enobufs += 1
+                now = time.perf_counter()
+                deadline = now + ENOBUFS_RETRY_S if deadline is None else deadline
+                if now >= deadline:
+                    raise BusError(
+                        f"{self.name}: send {frame}: ENOBUFS (the interface's transmit queue "
+                        f"stayed full for {ENOBUFS_RETRY_S * 1e3:g} ms): raise its txqueuelen, "
+                        "e.g. `hil vcan up`"
+                    ) from exc
+                time.sleep(ENOBUFS_BACKOFF_S)
+            except can.CanError as exc:
+                raise BusError(f"{self.name}: send {frame} failed: {exc}") from exc
         self.counters.sent += 1
         return message
 

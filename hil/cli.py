@@ -6,6 +6,7 @@ from hil.calibration_cli import calibrate_command
 from hil.motors_cli import motors
 from hil.run_cli import run
 from hil.telemetry_cli import telemetry
+from hil.vcan_cli import vcan
 from hil.walk_cli import walk
 from motor_models.errors import HilError
 
@@ -18,6 +19,7 @@ def cli() -> None:
 
 cli.add_command(run)
 cli.add_command(telemetry)
+cli.add_command(vcan)
 cli.add_command(motors)
 cli.add_command(calibrate_command)
 cli.add_command(walk)

@@ -1,0 +1,105 @@
+"""The HIL path on a real kernel's vcan: rig and controller as two processes over socketcan in
+lock-step for a 5 s walk, candump recording the same buses and agreeing frame for frame with
+the project's own CAN log, and ENOBUFS counted, named and recovered from."""
+
+import signal
+import subprocess
+import time
+from pathlib import Path
+
+import can
+import pytest
+
+from hil.bus import BusConfig, open_ports
+from hil.errors import BusError
+from hil.experiment import Experiment
+from hil.session import HilResult, HilSession
+from hil.walk_run import WalkConfig
+from motor_models.frames import CanFrame
+
+pytestmark = pytest.mark.socketcan
+CHANNELS = {"can0": "vcan0", "can1": "vcan1"}
+
+
+@pytest.fixture(scope="module")
+def walk(tmp_path_factory: pytest.TempPathFactory) -> tuple[HilResult, Path, Path]:
+    out = tmp_path_factory.mktemp("vcan")
+    dump = out / "candump.log"
+    with dump.open("w") as sink:
+        candump = subprocess.Popen(["candump", "-L", "vcan0", "vcan1"], stdout=sink)
+        time.sleep(1.0)
+        experiment = Experiment(
+            bus={"kind": "socketcan", "channels": CHANNELS},
+            walk=WalkConfig(duration_s=5.0),
+            telemetry={"enabled": False},
+            startup_timeout_s=600.0,
+            peer_timeout_s=60.0,
+        )
+        result = HilSession(experiment, can_log=str(out / "hil.log")).run()
+        time.sleep(1.0)
+        candump.send_signal(signal.SIGINT)
+        candump.wait(30)
+    return result, out / "hil.log", dump
+
+
+def test_walks_5_s_over_socketcan_in_lockstep(walk: tuple[HilResult, Path, Path]) -> None:
+    result, _, _ = walk
+    assert result.ok, (result.errors, result.rig and result.rig.fall_reason)
+    assert result.bus.kind == "socketcan" and result.bus.channels == CHANNELS
+    assert result.rig is not None and result.rig.ticks == 5000
+    assert result.controller is not None
+    assert result.controller.counters["malformed"] == 0
+    assert result.controller.counters["unknown"] == 0
+
+
+def _frames(path: Path, rename: dict[str, str]) -> dict[str, list[tuple[int, bytes]]]:
+    frames: dict[str, list[tuple[int, bytes]]] = {}
+    for message in can.LogReader(str(path)):
+        bus = rename.get(message.channel, message.channel)
+        frames.setdefault(bus, []).append((message.arbitration_id, bytes(message.data)))
+    return frames
+
+
+def test_candump_agrees_with_the_hil_log_frame_for_frame(
+    walk: tuple[HilResult, Path, Path],
+) -> None:
+    _, hil_log, dump = walk
+    ours = _frames(hil_log, {})
+    theirs = _frames(dump, {v: k for k, v in CHANNELS.items()})
+    assert set(ours) == set(theirs) == {"can0", "can1"}
+    for bus in ours:
+        assert len(ours[bus]) > 20_000
+        assert theirs[bus][: len(ours[bus])] == ours[bus], bus
+        # after the controller's last frame (exit motor mode) only the drivers' answers follow
+        assert all(ident == 0 for ident, _ in theirs[bus][len(ours[bus]) :]), bus
+
+
+def test_enobufs_is_counted_named_and_recovered() -> None:
+    """vcan never stops its queue, so a tiny txqueuelen alone cannot overflow it; a token-bucket
+    qdisc (2000 frames/s, a 4-frame queue) makes it behave as a slow bus does: bursts are
+    refused with ENOBUFS, and the port retries until the queue drains."""
+    shape = ["tc", "qdisc", "replace", "dev", "vcan2", "root", "tbf"]
+    subprocess.run([*shape, "rate", "256kbit", "burst", "64", "limit", "64"], check=True)
+    try:
+        config = BusConfig(kind="socketcan", channels={"burst": "vcan2"}).resolved(("burst",), "b")
+        sender = open_ports(config, "sender")["burst"]
+        try:
+            for i in range(2_000):
+                sender.send(CanFrame(0x100 + i % 16, i.to_bytes(4, "little")))
+        finally:
+            sender.close()
+        assert sender.counters.sent == 2_000
+        assert sender.counters.enobufs > 0, "the queue never overflowed: nothing was tested"
+        shape[2] = "del"
+        subprocess.run(shape[:6], check=True)
+        blocked = ["tc", "qdisc", "replace", "dev", "vcan2", "root", "tbf"]
+        subprocess.run([*blocked, "rate", "8bit", "burst", "16", "limit", "16"], check=True)
+        stuck = open_ports(config, "stuck")["burst"]
+        try:
+            with pytest.raises(BusError, match=r"ENOBUFS .* raise its txqueuelen"):
+                for _ in range(100):
+                    stuck.send(CanFrame(0x200, bytes(8)))
+        finally:
+            stuck.close()
+    finally:
+        subprocess.run(["tc", "qdisc", "del", "dev", "vcan2", "root"], check=False)
