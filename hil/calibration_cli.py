@@ -70,10 +70,10 @@ from motor_models.spec import load_motor_spec
 )
 @click.option(
     "--bus",
-    type=click.Choice(["socketcan", "udp_multicast"]),
+    type=click.Choice(["socketcan"]),
     default="socketcan",
     show_default=True,
-    help="With --hardware.",
+    help="With --hardware: the bench's interface kind.",
 )
 @click.option("--channel", default="can0", show_default=True, help="With --hardware.")
 def calibrate_command(

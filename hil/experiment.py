@@ -58,8 +58,8 @@ class Experiment(BaseModel):
 
 
 def _motor_frame_ids(joint: WiredJoint) -> range:
-    """The 11-bit ids a motor's frames use: MIT its id and the master id 0; ODrive its node's
-    32 ids (node << 5 | cmd)."""
+    """The 11-bit ids a motor's commands use: MIT its id (its replies share master id 0, which
+    no sensor frame uses); ODrive its node's 32 ids (node << 5 | cmd)."""
     if isinstance(joint.motor.protocol, OdriveProtocol):
         return range(joint.can_id << 5, (joint.can_id + 1) << 5)
     return range(joint.can_id, joint.can_id + 1)

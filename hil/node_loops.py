@@ -227,6 +227,8 @@ class RigSide:
         while any(d.active for d in self.rig.drivers) and time.perf_counter() < deadline:
             self._take(self.rx.poll(deadline - time.perf_counter()))
             self._answer_all()
+        if not any(d.active or d.torque_nm != 0.0 for d in self.rig.drivers):
+            self.all_zero_s = self.rig.time_s  # out of motor mode since the closing frames
 
     def realtime(self, n_ticks: int, startup_timeout_s: float, margin_ticks: int) -> None:
         """Wait for motor mode on every driver, then run on the rig's own clock until the
@@ -364,7 +366,7 @@ class ControllerSide:
                 self.node.receive(bus, message)
             frames.extend(batch)
             if not done() and time.perf_counter() >= deadline:
-                raise PeerLost(f"lock-step: {what} within {timeout_s:g} s: the rig is gone")
+                raise PeerLost(f"{what} within {timeout_s:g} s: the rig is gone")
         if self.log is not None:
             for bus, message in sorted(frames, key=lambda f: self._order[f[0]]):
                 self.log.record(bus, message, time_s, received=True)
@@ -377,7 +379,7 @@ class ControllerSide:
             lambda: self.node.tick_complete,
             timeout_s,
             time_s,
-            f"no full reply at tick {self.ticks}",
+            f"lock-step: no full reply at tick {self.ticks}",
         ):
             return False
         self._transmit(self.node.cycle(time_s), time_s)
@@ -449,8 +451,8 @@ class ControllerSide:
 def in_process_lockstep(rig: RigSide, controller: ControllerSide, n_ticks: int) -> None:
     """Both nodes' lock-step ticks interleaved in one thread (the virtual bus: python-can's
     virtual send enqueues at once, so each side's frames are in when the other looks)."""
-    controller.start()
     try:
+        controller.start()
         for k in range(n_ticks):
             rig.lockstep_tick(timeout_s=0.0 if k else 1.0)
             if rig.stop.is_set() or not controller.lockstep_tick(timeout_s=1.0):

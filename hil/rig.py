@@ -64,8 +64,9 @@ class Rig:
         self.log = RigLog()
         self.fall_reason: str | None = None
         self.unaddressed = 0
+        """Frames on a bus that no driver there is addressed by."""
         self._stepped: set[int] = set()
-        """Frames on a motor bus that no driver there is addressed by (sensor frames excepted)."""
+        """Drivers that answered a frame this tick (already limited at this tick's state)."""
 
     @property
     def time_s(self) -> float:

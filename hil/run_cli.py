@@ -112,7 +112,13 @@ def _with_options(
     """The experiment with the command line's options on top (only those given)."""
     walk_changes = {k: v for k, v in walk.items() if v is not None}
     bus_config = experiment.bus
-    if bus is not None:
+    if bus is not None and bus != bus_config.kind:
+        if bus_config.channels or bus_config.udp_port is not None:
+            raise click.BadParameter(
+                f"the experiment's bus is {bus_config.kind} with channels "
+                f"{bus_config.channels or {}} (udp_port {bus_config.udp_port}); --bus {bus} would "
+                "drop them: give --channel BUS=CHANNEL for it, or change the experiment file"
+            )
         bus_config = BusConfig(kind=bus)
     if channels:
         mapping = dict(bus_config.channels)

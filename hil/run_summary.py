@@ -133,7 +133,7 @@ def comparison_rows(result: HilResult, direct: WalkLog) -> list[tuple[str, str]]
             f"HIL {hil_mean_speed_m_s(result):.3f}, direct {direct.mean_speed_m_s():.3f} m/s",
         ),
     ]
-    if result.rig is not None:
+    if result.rig is not None and min(result.rig.com_x_m.size, direct.com_x_m.size) > 0:
         n = min(result.rig.com_x_m.size, direct.com_x_m.size)
         difference = result.rig.com_x_m[:n] - direct.com_x_m[:n]
         rows.append(

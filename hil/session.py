@@ -163,9 +163,9 @@ def run_rig(side: RigSide, experiment: Experiment) -> RigReport:
 def run_controller(side: ControllerSide, experiment: Experiment) -> ControllerReport:
     """The controller's whole run; stop frames go out on every exit path."""
     n = _n_ticks(experiment)
-    _await_subscribers(side, experiment)
-    side.start()
     try:
+        _await_subscribers(side, experiment)
+        side.start()
         if experiment.mode == "lockstep":
             for k in range(n):
                 timeout = experiment.startup_timeout_s if k == 0 else experiment.peer_timeout_s
@@ -175,6 +175,7 @@ def run_controller(side: ControllerSide, experiment: Experiment) -> ControllerRe
             side.realtime(n, experiment.startup_timeout_s)
     except HilError as exc:
         side.error = str(exc)
+        side.stop.set()  # the rig is not left waiting for a controller that has given up
     finally:
         side.close(side.ticks * experiment.walk.dt_s)
     return side.report()
@@ -211,8 +212,10 @@ def _node_process(
                 side = _controller_side(
                     experiment, ports, stop, heartbeat, run_id, can_log, options
                 )
-                if not rig_ready.wait(experiment.startup_timeout_s):
-                    raise PeerLost("the rig process never came up")
+                deadline = time.monotonic() + experiment.startup_timeout_s
+                while not rig_ready.wait(0.1):
+                    if stop.is_set() or time.monotonic() > deadline:
+                        raise PeerLost("the rig process never came up")
                 results.put(("report", role, run_controller(side, experiment)))
         finally:
             if side is not None:
@@ -313,8 +316,14 @@ class HilSession:
         ]
         for thread in threads:
             thread.start()
-        for thread in threads:
-            thread.join()
+        try:
+            for thread in threads:
+                thread.join()
+        except KeyboardInterrupt:  # both threads see the stop flag, send their stop frames, end
+            rig.stop.set()
+            for thread in threads:
+                thread.join()
+            raise
         return reports
 
     # --- as processes ------------------------------------------------------------------------
@@ -405,10 +414,17 @@ class HilSession:
                 self.start()
                 result = self.wait()
         finally:
+            recording_error = None
             if recorder is not None:
-                summary = recorder.stop()
+                try:
+                    summary = recorder.stop()
+                except HilError as exc:  # the run's own result is still worth reporting
+                    recording_error = str(exc)
         if recorder is not None:
-            result.recording = summary
+            if recording_error is None:
+                result.recording = summary
+            else:
+                result.errors["recorder"] = recording_error
         return result
 
     def _result(

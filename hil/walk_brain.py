@@ -30,7 +30,8 @@ class _Recorder:
             self.rows.setdefault(key, []).append(value)
 
     def array(self, key: str, dtype: type = np.float64) -> NDArray:  # type: ignore[type-arg]
-        return np.asarray(self.rows[key], dtype=dtype)
+        """The column as an array (empty when no tick was recorded)."""
+        return np.asarray(self.rows.get(key, []), dtype=dtype)
 
 
 class WalkBrain:

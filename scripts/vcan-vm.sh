@@ -43,6 +43,7 @@ if [ ! -f "$work/vmlinuz" ]; then
     rm -rf "$work/kernel" && mkdir -p "$work/kernel"
     (cd "$work" && apt-get download -q "$package" >&2 && dpkg -x "$package"_*.deb kernel && rm -f "$package"_*.deb)
     cp "$work"/kernel/boot/vmlinuz-* "$work/vmlinuz"
+    rm -f "$work/initrd.gz"  # its modules belong to the kernel it was built for
 fi
 modules=$(echo "$work"/kernel/lib/modules/*)
 module() { find "$modules" -name "$1.ko" | head -1; }
@@ -78,8 +79,9 @@ rm -f "$status"
     printf 'export PATH=%q HOME=%q LANG=C.UTF-8 MPLBACKEND=Agg\n' "$PATH" "${HOME:-/root}"
     echo 'mount -t proc proc /proc; mount -t sysfs sys /sys; mount -t devtmpfs dev /dev'
     echo 'mkdir -p /dev/shm /dev/pts; mount -t tmpfs shm /dev/shm; mount -t devpts devpts /dev/pts'
-    # the VM's own /tmp: files opened and unlinked (pytest's capture, tempfile) break over 9p
-    echo 'mount -t tmpfs tmp /tmp'
+    # temporary files on the VM's own tmpfs: files opened and then unlinked (pytest's capture,
+    # tempfile) break over 9p; /tmp itself stays the host's (the checkout may live there)
+    echo 'mkdir -p /dev/shm/tmp; export TMPDIR=/dev/shm/tmp'
     # sch_tbf: a token-bucket qdisc lets a test make vcan as slow as a real bus (ENOBUFS)
     for m in can can-raw can-dev vcan sch_tbf; do echo "$(command -v busybox) insmod $(module "$m")"; done
     echo 'ip link set lo up'
@@ -91,12 +93,14 @@ rm -f "$status"
 } > "$inner"
 chmod +x "$inner"
 
+rc=0
 timeout "${VCAN_VM_TIMEOUT:-900}" qemu-system-x86_64 -accel tcg -cpu max -m "$memory" -smp 2 -nographic -no-reboot \
     -kernel "$work/vmlinuz" -initrd "$work/initrd.gz" \
     -append "console=ttyS0 panic=-1 quiet loglevel=1 vcanvm.inner=$inner" \
     -virtfs local,path=/,mount_tag=hostroot,security_model=passthrough,id=hostroot,multidevs=remap \
-    < /dev/null
+    < /dev/null || rc=$?
 rm -f "$inner"
+[ "$rc" -eq 0 ] || echo "vcan-vm: qemu ended with status $rc (124: VCAN_VM_TIMEOUT)" >&2
 if [ ! -f "$status" ]; then
     echo "vcan-vm: the VM ended without running the command to its end (boot or 9p failure)" >&2
     exit 1

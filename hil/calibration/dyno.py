@@ -22,6 +22,7 @@ import struct
 from dataclasses import dataclass
 
 from hil.bus import BusPort
+from hil.errors import HilError
 from motor_models.envelope import DirectionParams, EnvelopeParams
 from motor_models.firmware import JointMeasurement, make_firmware
 from motor_models.firmware.base import DriverFirmware
@@ -53,12 +54,19 @@ def spread_unit(spec: MotorSpec, seed: int, spread: float = 0.2) -> MotorSpec:
     rng = random.Random(seed)
 
     def scaled(d: DirectionParams) -> DirectionParams:
-        factor = [1.0 + rng.uniform(-spread, spread) for _ in range(3)]
-        return DirectionParams(
-            peak_torque_nm=d.peak_torque_nm * factor[0],
-            knee_speed_rad_s=d.knee_speed_rad_s * factor[1],
-            no_load_speed_rad_s=d.no_load_speed_rad_s * factor[2],
-        )
+        """Drawn again while the knee would not stay below the no-load speed (a motor whose
+        datasheet knee sits near its no-load speed)."""
+        for _ in range(1000):
+            peak, knee, no_load = (1.0 + rng.uniform(-spread, spread) for _ in range(3))
+            if d.knee_speed_rad_s * knee < 0.95 * d.no_load_speed_rad_s * no_load:
+                braking = None if d.braking_torque_nm is None else d.braking_torque_nm * peak
+                return DirectionParams(
+                    peak_torque_nm=d.peak_torque_nm * peak,
+                    knee_speed_rad_s=d.knee_speed_rad_s * knee,
+                    no_load_speed_rad_s=d.no_load_speed_rad_s * no_load,
+                    braking_torque_nm=braking,
+                )
+        raise HilError(f"{spec.name}: no ±{spread:.0%} spread keeps its knee below no-load")
 
     envelope = spec.envelope
     positive, negative = scaled(envelope.positive), scaled(envelope.negative_or_mirror)

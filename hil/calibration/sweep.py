@@ -28,11 +28,19 @@ HOLD_STEPS = 5
 """Commands per torque level (1 ms each); the sample averages the last three replies."""
 
 
+def _require_mit(spec: MotorSpec) -> None:
+    if not isinstance(spec.protocol, MitProtocol):
+        raise HilError(
+            f"{spec.name}: calibration speaks MIT mode; this motor speaks {spec.protocol.kind}"
+        )
+
+
 def with_torque_range(spec: MotorSpec, torque_range_nm: float | None) -> MotorSpec:
     """The spec with its MIT torque range set as the driver is configured for calibration (a
     range at or below the peak hides the peak: the plateau is then the range)."""
     if torque_range_nm is None:
         return spec
+    _require_mit(spec)
     assert isinstance(spec.protocol, MitProtocol)
     protocol = spec.protocol.model_copy(update={"torque_max_nm": torque_range_nm})
     return spec.model_copy(update={"protocol": protocol})
@@ -74,6 +82,7 @@ def default_plan(
 ) -> SweepPlan:
     """Speeds up to 1.5x the datasheet's no-load speed (a unit may exceed it by 20%), under the
     protocol's velocity range and any user ceiling."""
+    _require_mit(spec)
     assert isinstance(spec.protocol, MitProtocol)
     no_load = max(
         spec.envelope.positive.no_load_speed_rad_s,
@@ -93,10 +102,8 @@ class BenchClient:
     def __init__(
         self, spec: MotorSpec, can_id: int, port: BusPort, pump: Callable[[], None] = lambda: None
     ) -> None:
-        if not isinstance(spec.protocol, MitProtocol):
-            raise HilError(
-                f"{spec.name}: calibration speaks MIT mode; this motor speaks {spec.protocol.kind}"
-            )
+        _require_mit(spec)
+        assert isinstance(spec.protocol, MitProtocol)
         self.spec, self.can_id, self.port, self.pump = spec, can_id, port, pump
         self.codec = MitCodec(spec.protocol)
         self.sent: list[CanFrame] = []

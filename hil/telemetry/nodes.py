@@ -151,7 +151,7 @@ class RigTelemetry(_NodeTelemetry):
         mujoco.mju_quat2Mat(rotation, measured.imu_orientation_wxyz)
         publish(
             GROUND_TRUTH.name,
-            time_s,
+            rig.time_s,  # the state after this tick's step
             {
                 "base_position_m": rig.plant.base_position_m,
                 "com_position_m": rig.plant.com_position_m,

@@ -23,6 +23,8 @@ class RecordingSummary:
     """Messages missing by sequence number (every key counted from its sequence 0)."""
     bad: int
     problems: tuple[str, ...]
+    interrupted: bool = False
+    """Ctrl-C reached the recorder: the file is complete up to then."""
 
 
 def _recorder_main(path: str, connect: list[str], ready: Any, stop: Any, results: Any) -> None:
@@ -32,7 +34,11 @@ def _recorder_main(path: str, connect: list[str], ready: Any, stop: Any, results
     try:
         subscription = Subscription(connect)
         ready.set()
-        record(Path(path), subscription, stop.is_set)
+        interrupted = False
+        try:
+            record(Path(path), subscription, stop.is_set)
+        except KeyboardInterrupt:  # record() has finished the file
+            interrupted = True
         accounts = subscription.accounts.values()
         results.put(
             RecordingSummary(
@@ -41,12 +47,11 @@ def _recorder_main(path: str, connect: list[str], ready: Any, stop: Any, results
                 sum(a.lost for a in accounts),
                 sum(a.bad for a in accounts),
                 tuple(subscription.problems),
+                interrupted,
             )
         )
         subscription.close()
-    except KeyboardInterrupt:
-        results.put(None)
-    except Exception as exc:  # reported by stop()
+    except Exception as exc:  # reported by start() or stop()
         results.put(f"{type(exc).__name__}: {exc}")
 
 
@@ -64,7 +69,15 @@ class RecorderProcess:
         self.process.start()
         deadline = time.monotonic() + READY_TIMEOUT_S
         while not self._ready.wait(0.1):
-            if not self.process.is_alive() or time.monotonic() > deadline:
+            if not self.process.is_alive():
+                try:
+                    why = self._results.get(timeout=1.0)
+                except Exception:
+                    why = f"exit code {self.process.exitcode}"
+                raise HilError(f"the recorder failed to start: {why}")
+            if time.monotonic() > deadline:
+                self.process.terminate()
+                self.process.join(5.0)
                 raise HilTimeout(f"the recorder did not start within {READY_TIMEOUT_S:g} s")
 
     def stop(self) -> RecordingSummary:
