@@ -65,16 +65,26 @@ class BusConfig(BaseModel):
             channels[bus] = self.channels.get(bus, default)
         port = self.udp_port
         if self.kind == "udp_multicast" and port is None:
-            port = free_udp_port()
+            port = free_udp_port(len(buses))
         return self.model_copy(update={"channels": channels, "udp_port": port})
 
 
-def free_udp_port() -> int:
-    """A port no socket on this host is bound to right now (the kernel picks it)."""
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as probe:
-        probe.bind(("", 0))
-        port: int = probe.getsockname()[1]
-        return port
+def free_udp_port(count: int = 1) -> int:
+    """A first port such that it and the `count - 1` after it are free on this host now."""
+    for _ in range(100):
+        with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as probe:
+            probe.bind(("", 0))
+            first: int = probe.getsockname()[1]
+        if first + count > 65536:
+            continue
+        try:
+            for port in range(first, first + count):
+                with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as check:
+                    check.bind(("", port))
+        except OSError:
+            continue
+        return first
+    raise BusError(f"no {count} consecutive free UDP ports found")
 
 
 @dataclass(slots=True)

@@ -62,7 +62,7 @@ def echo(connect: tuple[str, ...], key: str, duration_s: float | None) -> None:
 @_duration
 def stats(connect: tuple[str, ...], key: str, duration_s: float | None) -> None:
     """Per key: messages, rate, sequence gaps, latency (printed at the end)."""
-    subscription = Subscription(list(connect), key)
+    subscription = Subscription(list(connect), key, count_missed_start=False)
     end = _until(duration_s)
     try:
         while time.monotonic() < end:

@@ -59,3 +59,11 @@ def test_run_help_lists_the_options() -> None:
         "--compare",
     ):
         assert option in result.output
+
+
+def test_bus_option_never_drops_the_experiments_channels(tmp_path: Path) -> None:
+    experiment = tmp_path / "vcan.yaml"
+    experiment.write_text("bus: {kind: socketcan, channels: {can0: vcan0, can1: vcan1}}\n")
+    result = CliRunner().invoke(cli, ["run", str(experiment), "--bus", "udp_multicast"])
+    assert result.exit_code == 2
+    assert "would drop them" in result.output and "vcan0" in result.output

@@ -47,7 +47,12 @@ class Arrival:
 
 
 class Subscription:
-    def __init__(self, connect: list[str], key: str = "hil/**") -> None:
+    def __init__(
+        self, connect: list[str], key: str = "hil/**", count_missed_start: bool = True
+    ) -> None:
+        """`count_missed_start`: messages before a key's first one seen count as lost (a
+        recording that should start with the run); off for a subscriber joining mid-run."""
+        self._count_missed_start = count_missed_start
         self.session = open_session([], connect)
         self._queue: queue.SimpleQueue[tuple[int, zenoh.Sample]] = queue.SimpleQueue()
         put = self._queue.put
@@ -114,7 +119,8 @@ class Subscription:
         arrival_s = now_ns * 1e-9
         if account.count == 0:
             account.first_arrival_s = arrival_s
-            account.lost += message.sequence  # messages before the first one seen
+            if self._count_missed_start:
+                account.lost += message.sequence  # messages before the first one seen
         account.last_arrival_s = arrival_s
         account.count += 1
         account.latency_s.append((now_ns - message.time_ns) * 1e-9)

@@ -16,6 +16,7 @@ from hil.experiment import Experiment
 from hil.session import HilResult, HilSession
 from hil.walk_run import WalkConfig
 from motor_models.frames import CanFrame
+from motor_models.protocols.mit import MitSpecial
 
 pytestmark = pytest.mark.socketcan
 CHANNELS = {"can0": "vcan0", "can1": "vcan1"}
@@ -67,11 +68,17 @@ def test_candump_agrees_with_the_hil_log_frame_for_frame(
     ours = _frames(hil_log, {})
     theirs = _frames(dump, {v: k for k, v in CHANNELS.items()})
     assert set(ours) == set(theirs) == {"can0", "can1"}
+    exit_motor_mode = MitSpecial.EXIT_MOTOR_MODE.frame_data
     for bus in ours:
         assert len(ours[bus]) > 20_000
-        assert theirs[bus][: len(ours[bus])] == ours[bus], bus
-        # after the controller's last frame (exit motor mode) only the drivers' answers follow
-        assert all(ident == 0 for ident, _ in theirs[bus][len(ours[bus]) :]), bus
+        stops = sum(1 for _, data in ours[bus] if data == exit_motor_mode)
+        assert stops == 2 and all(d == exit_motor_mode for _, d in ours[bus][-stops:]), bus
+        body = len(ours[bus]) - stops
+        assert theirs[bus][:body] == ours[bus][:body], bus
+        # the last command's answers (which the controller no longer reads) and the stop
+        # frames may interleave on the bus: after the body, only those
+        tail = theirs[bus][body:]
+        assert [f for f in tail if f[0] != 0] == ours[bus][body:], bus
 
 
 def test_enobufs_is_counted_named_and_recovered() -> None:
