@@ -14,7 +14,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from controller.estimation import LegOdometry
-from hil.motor_client import MitClient
+from hil.motor_client import make_client
 from hil.sensor_frames import (
     SENSOR_FRAME_IDS,
     ContactSample,
@@ -67,7 +67,7 @@ class ControllerNode:
         self.wiring = wiring
         self.sensor_bus = sensor_bus
         self.brain = WalkBrain(wiring, config, **controller_options)
-        self.clients = [MitClient(joint) for joint in wiring.joints]
+        self.clients = [make_client(joint) for joint in wiring.joints]
         self._clients_on = {
             bus: [c for c in self.clients if c.joint.bus == bus] for bus in wiring.buses
         }
@@ -85,10 +85,10 @@ class ControllerNode:
 
     # --- frames ------------------------------------------------------------------------------
     def enable_frames(self) -> Outgoing:
-        return [(c.joint.bus, c.enable_frame()) for c in self.clients]
+        return [(c.joint.bus, f) for c in self.clients for f in c.enable_frames()]
 
     def disable_frames(self) -> Outgoing:
-        return [(c.joint.bus, c.disable_frame()) for c in self.clients]
+        return [(c.joint.bus, f) for c in self.clients for f in c.disable_frames()]
 
     def receive(self, bus: str, frame: FrameLike) -> None:
         """Route one received frame to its motor client or sensor decoder; never raises on bad
@@ -96,13 +96,14 @@ class ControllerNode:
         self.counters.received += 1
         for client in self._clients_on.get(bus, ()):
             if client.accepts(frame):
-                self._answered.add(id(client))
+                if client.answers_tick(frame):
+                    self._answered.add(id(client))
                 try:
                     state = client.handle(frame)
                 except ProtocolError as exc:
                     self._malformed(f"{bus}: reply for {client.joint.joint}: {exc}")
                     return
-                if state.error is not None:
+                if state is not None and state.error is not None:
                     self.counters.driver_faults += 1
                     self.counters.last_error = f"{client.joint.joint}: driver fault {state.error}"
                 return
@@ -176,4 +177,8 @@ class ControllerNode:
         self._answered.clear()
         self._imu_fresh = self._contact_fresh = False
         clients = self.clients
-        return [(c.joint.bus, c.torque_frame(float(t))) for c, t in zip(clients, tau, strict=True)]
+        return [
+            (c.joint.bus, frame)
+            for c, t in zip(clients, tau, strict=True)
+            for frame in c.torque_frames(float(t))
+        ]

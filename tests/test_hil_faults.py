@@ -61,7 +61,7 @@ def test_controller_refuses_to_cycle_before_hearing_everyone() -> None:
 def test_a_non_finite_torque_is_never_sent() -> None:
     client = MitClient(LEFT_HIP)
     with pytest.raises(HilError, match=r"left_hip.*not finite"):
-        client.torque_frame(float("nan"))
+        client.torque_frames(float("nan"))
 
 
 def test_rig_counts_frames_for_no_driver_and_malformed_commands() -> None:
