@@ -119,6 +119,7 @@ class BusPort:
         self.bus = bus
         self._tag = tag
         self.counters = PortCounters()
+        self.enobufs_retry_s = ENOBUFS_RETRY_S
 
     def send(self, frame: CanFrame) -> can.Message:
         """Send one frame; returns the message as sent (for logs)."""
@@ -133,12 +134,12 @@ class BusPort:
                     raise BusError(f"{self.name}: send {frame} failed: {exc}") from exc
                 self.counters.enobufs += 1
                 now = time.perf_counter()
-                deadline = now + ENOBUFS_RETRY_S if deadline is None else deadline
+                deadline = now + self.enobufs_retry_s if deadline is None else deadline
                 if now >= deadline:
                     raise BusError(
                         f"{self.name}: send {frame}: ENOBUFS (the interface's transmit queue "
-                        f"stayed full for {ENOBUFS_RETRY_S * 1e3:g} ms): raise its txqueuelen, "
-                        "e.g. `hil vcan up`"
+                        f"stayed full for {self.enobufs_retry_s * 1e3:g} ms): raise its "
+                        "txqueuelen, e.g. `hil vcan up`"
                     ) from exc
                 time.sleep(ENOBUFS_BACKOFF_S)
             except can.CanError as exc:

@@ -83,19 +83,22 @@ def test_candump_agrees_with_the_hil_log_frame_for_frame(
 
 def test_enobufs_is_counted_named_and_recovered() -> None:
     """vcan never stops its queue, so a tiny txqueuelen alone cannot overflow it; a token-bucket
-    qdisc (2000 frames/s, a 4-frame queue) makes it behave as a slow bus does: bursts are
-    refused with ENOBUFS, and the port retries until the queue drains."""
+    qdisc (about 500 frames/s, a 4-frame queue) makes it behave as a slow bus does: a sender
+    faster than that (Python sends ~2000 frames/s even under emulation) is refused with ENOBUFS,
+    and the port retries until the queue drains. Emulation makes the qdisc's timing slow and
+    uneven, so the test gives the retry a second (the default is 5 ms)."""
     shape = ["tc", "qdisc", "replace", "dev", "vcan2", "root", "tbf"]
-    subprocess.run([*shape, "rate", "256kbit", "burst", "64", "limit", "64"], check=True)
+    subprocess.run([*shape, "rate", "64kbit", "burst", "64", "limit", "64"], check=True)
     try:
         config = BusConfig(kind="socketcan", channels={"burst": "vcan2"}).resolved(("burst",), "b")
         sender = open_ports(config, "sender")["burst"]
+        sender.enobufs_retry_s = 1.0
         try:
-            for i in range(2_000):
+            for i in range(1_000):
                 sender.send(CanFrame(0x100 + i % 16, i.to_bytes(4, "little")))
         finally:
             sender.close()
-        assert sender.counters.sent == 2_000
+        assert sender.counters.sent == 1_000
         assert sender.counters.enobufs > 0, "the queue never overflowed: nothing was tested"
         shape[2] = "del"
         subprocess.run(shape[:6], check=True)
