@@ -5,9 +5,9 @@ sweep aborts cleanly, leaving the motor at zero torque and no file."""
 from pathlib import Path
 
 import pytest
-import yaml
 from click.testing import CliRunner
 from frame_log import TOLERANCE_NM, command_excess_nm
+from rabbit_wiring import wiring_with_motor_file
 
 from hil.bus import BusConfig, BusPort, open_ports
 from hil.calibration.dyno import BenchFaults, DynoBench, spread_unit
@@ -31,7 +31,6 @@ from motor_models.spec import MitProtocol, MotorSpec, load_motor_spec
 
 DATASHEET = default_catalog()["RABBIT-HD50"]
 RANGE_NM = 150.0  # the driver's MIT torque range for calibration: above any +20% peak
-WIRING = Path(__file__).parents[1] / "configs/robots/rabbit_wiring.yaml"
 
 
 def _bench(
@@ -80,13 +79,7 @@ def test_a_walk_with_the_calibrated_file_respects_it(tmp_path: Path) -> None:
     finally:
         for port in ports:
             port.close()
-    wiring = yaml.safe_load(WIRING.read_text())
-    wiring["robot"] = str(WIRING.parent / wiring["robot"])
-    for entry in wiring["joints"].values():
-        del entry["motor"]
-        entry["calibration"] = calibration.name
-    wiring_path = tmp_path / "wiring.yaml"
-    wiring_path.write_text(yaml.safe_dump(wiring))
+    wiring_path = wiring_with_motor_file(calibration)
     log = tmp_path / "walk.log"
     experiment = Experiment(wiring=wiring_path, walk=WalkConfig(duration_s=6.0))
     result = HilSession(experiment, can_log=str(log)).run()

@@ -3,8 +3,9 @@ firmware (torque control, RTR encoder requests each tick), walks over CAN in loc
 
 from pathlib import Path
 
-import yaml
+from rabbit_wiring import wiring_with_motor_file
 
+from hil.calibration.procedure import write_spec
 from hil.experiment import Experiment
 from hil.motor_client import OdriveClient, make_client
 from hil.session import HilSession
@@ -13,23 +14,14 @@ from motor_models.catalog import default_catalog
 from motor_models.firmware import JointMeasurement, make_firmware
 from motor_models.spec import OdriveProtocol
 
-WIRING = Path(__file__).parents[1] / "configs/robots/rabbit_wiring.yaml"
-
 
 def _odrive_wiring(tmp_path: Path) -> Path:
     """RABBIT's actuator behind an ODrive instead of an MIT-mode driver."""
     spec = default_catalog()["RABBIT-HD50"]
     odrive = spec.model_copy(update={"name": "RABBIT-HD50-ODrive", "protocol": OdriveProtocol()})
     motor = tmp_path / "rabbit_odrive.yaml"
-    motor.write_text(yaml.safe_dump(odrive.model_dump(mode="json", exclude_none=True)))
-    wiring = yaml.safe_load(WIRING.read_text())
-    wiring["robot"] = str(WIRING.parent / wiring["robot"])
-    for entry in wiring["joints"].values():
-        del entry["motor"]
-        entry["calibration"] = motor.name
-    path = tmp_path / "wiring.yaml"
-    path.write_text(yaml.safe_dump(wiring))
-    return path
+    write_spec(odrive, motor)
+    return wiring_with_motor_file(motor)
 
 
 def test_the_client_round_trips_through_the_odrive_firmware(tmp_path: Path) -> None:
