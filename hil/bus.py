@@ -21,6 +21,9 @@ from typing import Any, Literal
 import can
 from pydantic import BaseModel, ConfigDict, Field
 
+from hil.can_timing.clock import Clock
+from hil.can_timing.faults import Faults
+from hil.can_timing.timed_bus import DEFAULT_TX_QUEUE_FRAMES, TimedBus
 from hil.errors import BusError
 from motor_models.frames import CanFrame
 
@@ -31,6 +34,20 @@ UDP_FIRST_GROUP = 2
 ENOBUFS_RETRY_S = 0.005
 """How long a send refused with ENOBUFS is retried before it is an error."""
 ENOBUFS_BACKOFF_S = 0.0001
+
+
+class BusTiming(BaseModel):
+    """A real bus's timing over the chosen transport (`hil.can_timing`): frames take their
+    exact length at this bitrate, queue, and meet in arbitration."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+    bitrate: int = Field(1_000_000, gt=0, le=1_000_000)
+    """Nominal bitrate, bit/s (classical CAN tops out at 1 Mbit/s)."""
+    data_bitrate: int | None = Field(None, gt=0, le=8_000_000)
+    """CAN FD data-phase bitrate for frames with BRS."""
+    tx_queue_frames: int = Field(DEFAULT_TX_QUEUE_FRAMES, ge=1)
+    """Each node's transmit queue; frames beyond it are dropped and counted."""
 
 
 class BusConfig(BaseModel):
@@ -46,6 +63,9 @@ class BusConfig(BaseModel):
     """udp_multicast: the first bus's port, the i-th bus uses udp_port + i (a socket bound to a
     port hears every group joined on it by any socket of the host, so buses on one port would
     cross-talk). None: a free port picked per run, so parallel runs stay apart."""
+    timing: BusTiming | None = None
+    """None: frames arrive as fast as the transport carries them (vcan and python-can's
+    buses have no bitrate)."""
 
     def resolved(self, buses: tuple[str, ...], run_id: str) -> "BusConfig":
         """Every logical bus given a channel (and a port for udp_multicast)."""
@@ -147,6 +167,11 @@ class BusPort:
         self.counters.sent += 1
         return message
 
+    @property
+    def timed(self) -> TimedBus | None:
+        """The timed bus under this port (None on an untimed transport)."""
+        return self.bus if isinstance(self.bus, TimedBus) else None
+
     def recv(self, timeout_s: float | None) -> can.Message | None:
         """The next frame from another node, or None when `timeout_s` passes (0: poll)."""
         while True:
@@ -167,12 +192,19 @@ class BusPort:
         self.bus.shutdown()
 
 
-def open_ports(config: BusConfig, node: str) -> dict[str, BusPort]:
-    """Open every logical bus of a resolved config for one node (`node` names its tag)."""
+def open_ports(
+    config: BusConfig, node: str, faults: Faults | None = None, clock: Clock | None = None
+) -> dict[str, BusPort]:
+    """Open every logical bus of a resolved config for one node (`node` names its tag and its
+    node faults). With `config.timing`, each bus is a `TimedBus` over the transport, on
+    `clock` (None: the wall clock)."""
     ports: dict[str, BusPort] = {}
     try:
         for i, (name, channel) in enumerate(config.channels.items()):
-            ports[name] = _open(config, name, channel, node, i)
+            if config.timing is None:
+                ports[name] = _open(config, name, channel, node, i)
+            else:
+                ports[name] = _open_timed(config, name, channel, node, i, faults or Faults(), clock)
     except BaseException:
         for port in ports.values():
             port.close()
@@ -180,26 +212,57 @@ def open_ports(config: BusConfig, node: str) -> dict[str, BusPort]:
     return ports
 
 
+def _transport_options(config: BusConfig, index: int) -> dict[str, Any]:
+    if config.kind == "udp_multicast":
+        return {"port": (config.udp_port or 0) + index, "fd": False}
+    return {}
+
+
+def _open_timed(
+    config: BusConfig,
+    name: str,
+    channel: str,
+    node: str,
+    index: int,
+    faults: Faults,
+    clock: Clock | None,
+) -> BusPort:
+    """A timed bus wrapping the transport (it drops its own frames' echoes itself)."""
+    timing = config.timing
+    assert timing is not None
+    try:
+        bus = TimedBus(
+            channel,
+            bitrate=timing.bitrate,
+            data_bitrate=timing.data_bitrate,
+            inner_interface=config.kind,
+            clock=clock,
+            node=node,
+            faults=faults.for_bus(name),
+            node_faults=faults.nodes.get(node),
+            seed=faults.bus_seed(name),
+            tx_queue_frames=timing.tx_queue_frames,
+            **_transport_options(config, index),
+        )
+    except (can.CanError, OSError, ValueError) as exc:
+        raise _open_error(config, name, channel, exc) from exc
+    return BusPort(name, bus)
+
+
 def _open(config: BusConfig, name: str, channel: str, node: str, index: int) -> BusPort:
     try:
-        if config.kind == "virtual":
-            return BusPort(name, can.Bus(interface="virtual", channel=channel))
-        if config.kind == "udp_multicast":
-            bus = can.Bus(
-                interface="udp_multicast",
-                channel=channel,
-                port=(config.udp_port or 0) + index,
-                fd=False,
-            )
-            return BusPort(name, bus, tag=f"{node}:{os.getpid()}")
-        return BusPort(name, can.Bus(interface="socketcan", channel=channel))
+        bus = can.Bus(interface=config.kind, channel=channel, **_transport_options(config, index))
     except (can.CanError, OSError, ValueError) as exc:
-        hint = ""
-        if config.kind == "socketcan":
-            hint = (
-                " (is the interface up? `ip link show`; this kernel may lack CAN support: "
-                "try --bus virtual or udp_multicast)"
-            )
-        raise BusError(
-            f"cannot open {config.kind} bus {name!r} on {channel!r}: {exc}{hint}"
-        ) from exc
+        raise _open_error(config, name, channel, exc) from exc
+    tag = f"{node}:{os.getpid()}" if config.kind == "udp_multicast" else None
+    return BusPort(name, bus, tag=tag)
+
+
+def _open_error(config: BusConfig, name: str, channel: str, exc: Exception) -> BusError:
+    hint = ""
+    if config.kind == "socketcan":
+        hint = (
+            " (is the interface up? `ip link show`; this kernel may lack CAN support: "
+            "try --bus virtual or udp_multicast)"
+        )
+    return BusError(f"cannot open {config.kind} bus {name!r} on {channel!r}: {exc}{hint}")

@@ -1,10 +1,11 @@
 """The controller node: the robot seen only through CAN. Bus-free: the node loop hands it the
 frames it receives and sends the frames it returns.
 
-Per tick: the motor clients' latest replies and the sensor nodes' latest samples → the
-estimator (`controller.estimation.LegOdometry`: orientation and rate from the IMU, base
-position and velocity from the stance leg) → the same walking tick as the direct loop
-(`WalkBrain`) → one torque command per motor. Nothing here reads the simulator.
+Per tick: the motor clients' latest replies and the sensor nodes' latest samples, aged and
+held or extrapolated when some are missing (`hil.link_health`) → the estimator
+(`controller.estimation.LegOdometry`: orientation and rate from the IMU, base position and
+velocity from the stance leg) → the same walking tick as the direct loop (`WalkBrain`) → one
+torque command per motor. Nothing here reads the simulator.
 """
 
 import time
@@ -14,6 +15,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from controller.estimation import LegOdometry
+from hil.link_health import DEFAULT_STALE_LIMIT_S, LinkHealth
 from hil.motor_client import make_client
 from hil.sensor_frames import (
     SENSOR_FRAME_IDS,
@@ -62,7 +64,12 @@ class TickTimes:
 
 class ControllerNode:
     def __init__(
-        self, wiring: Wiring, config: WalkConfig, sensor_bus: str, **controller_options: object
+        self,
+        wiring: Wiring,
+        config: WalkConfig,
+        sensor_bus: str,
+        stale_limit_s: float = DEFAULT_STALE_LIMIT_S,
+        **controller_options: object,
     ) -> None:
         self.wiring = wiring
         self.sensor_bus = sensor_bus
@@ -82,6 +89,8 @@ class ControllerNode:
         self._imu_fresh = self._contact_fresh = False
         self.counters = ControllerCounters()
         self.times = TickTimes()
+        self.health = LinkHealth([j.joint for j in wiring.joints], stale_limit_s)
+        self._last_tau = np.zeros(len(self.clients))
 
     # --- frames ------------------------------------------------------------------------------
     def enable_frames(self) -> Outgoing:
@@ -89,6 +98,12 @@ class ControllerNode:
 
     def disable_frames(self) -> Outgoing:
         return [(c.joint.bus, f) for c in self.clients for f in c.disable_frames()]
+
+    def enable_unheard_frames(self) -> Outgoing:
+        """Enter motor mode again on the motors not heard from yet (a lost first frame)."""
+        return [
+            (c.joint.bus, f) for c in self.clients if c.state is None for f in c.enable_frames()
+        ]
 
     def receive(self, bus: str, frame: FrameLike) -> None:
         """Route one received frame to its motor client or sensor decoder; never raises on bad
@@ -150,14 +165,23 @@ class ControllerNode:
 
     # --- the tick ----------------------------------------------------------------------------
     def cycle(self, time_s: float) -> Outgoing:
-        """Estimate, plan, solve; the torque commands of this tick."""
+        """Estimate, plan, solve; the torque commands of this tick. Once a joint or sensor has
+        failed (`health.failure`), every tick's frames are the stop commands."""
         if not self.ready:
             raise ProtocolError("cycle() before every motor and sensor has been heard from")
         assert self.imu is not None and self.contact is not None
         started = time.perf_counter()
-        states = [c.state for c in self.clients]
-        joint_q = np.array([s.position_rad for s in states if s is not None])
+        clients = self.clients
+        answered = [id(c) in self._answered for c in clients]
+        sensors = {"imu": self._imu_fresh, "contact": self._contact_fresh}
+        ages = self.health.ages_s(time_s, answered, sensors)
+        self._answered.clear()
+        self._imu_fresh = self._contact_fresh = False
+        if self.health.failure is not None:
+            return self.disable_frames()
+        states = [c.state for c in clients]
         joint_qd = np.array([s.velocity_rad_s for s in states if s is not None])
+        joint_q = np.array([s.position_rad for s in states if s is not None]) + joint_qd * ages
         q, v = self.estimator.estimate(
             joint_q,
             joint_qd,
@@ -174,11 +198,18 @@ class ControllerNode:
         self.times.estimate_s.append(estimated - started)
         self.times.plan_s.append(done - estimated - qp)
         self.times.qp_s.append(qp)
-        self._answered.clear()
-        self._imu_fresh = self._contact_fresh = False
-        clients = self.clients
-        return [
+        reported = [
+            s.torque_nm if s is not None and fresh else float("nan")
+            for s, fresh in zip(states, answered, strict=True)
+        ]
+        outgoing: Outgoing = []
+        for i in self.health.not_driving(self._last_tau, reported):
+            self.health.reenabled(time_s, clients[i].joint.joint)
+            outgoing += [(clients[i].joint.bus, f) for f in clients[i].enable_frames()]
+        self._last_tau = tau
+        outgoing += [
             (c.joint.bus, frame)
             for c, t in zip(clients, tau, strict=True)
             for frame in c.torque_frames(float(t))
         ]
+        return outgoing

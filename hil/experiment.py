@@ -9,6 +9,11 @@ walk:
   speed_m_s: 0.25
   duration_s: 20
   speed_profile: [{time_s: 8, speed_m_s: 0.5}]
+faults:                                # needs bus.timing for bus and node faults
+  seed: 1
+  buses: {"*": {drop_rate: 0.01}}      # per bus, or * for all: drop_rate, corrupt_rate,
+  nodes: {controller: {delay_s: 1e-4}} #   delay_s, jitter_s, bus_off: [{start_s, duration_s}]
+  drivers: [{joint: left_knee, dead_at_s: 5}]   # or reset_at_s
 """
 
 from pathlib import Path
@@ -17,6 +22,8 @@ from typing import Literal
 from pydantic import BaseModel, ConfigDict, Field
 
 from hil.bus import BusConfig
+from hil.can_timing.faults import ALL_BUSES, Faults
+from hil.link_health import DEFAULT_STALE_LIMIT_S
 from hil.sensor_frames import SENSOR_FRAME_IDS
 from hil.telemetry.config import TelemetryConfig
 from hil.walk_run import WalkConfig
@@ -42,6 +49,15 @@ class Experiment(BaseModel):
     """Lock-step: how long a node waits for its peer's frames before declaring it lost."""
     startup_timeout_s: float = Field(60.0, gt=0)
     """How long a node waits for its peer's first frames (process start, imports, setup)."""
+    faults: Faults = Faults()
+    stale_limit_s: float = Field(DEFAULT_STALE_LIMIT_S, gt=0)
+    """The oldest motor or sensor measurement the controller uses (held, extrapolated);
+    older, the joint is failed and the run stops."""
+
+    @property
+    def simulated_bus(self) -> bool:
+        """Lock-step over a timed bus: the bus runs on simulated time (one process)."""
+        return self.bus.timing is not None and self.mode == "lockstep"
 
     def load_wiring(self) -> Wiring:
         wiring = load_wiring(self.wiring)
@@ -51,7 +67,31 @@ class Experiment(BaseModel):
                 f"(buses: {', '.join(wiring.buses)})"
             )
         _check_sensor_ids(wiring, self.sensor_bus_of(wiring))
+        self._check_faults(wiring)
         return wiring
+
+    def _check_faults(self, wiring: Wiring) -> None:
+        faults, problems = self.faults, []
+        if faults.on_buses and self.bus.timing is None:
+            problems.append(
+                "bus and node faults need a timed bus: set bus.timing (e.g. "
+                "bus: {timing: {bitrate: 1000000}}) or give --bitrate"
+            )
+        if self.simulated_bus and self.bus.kind != "virtual":
+            problems.append(
+                f"a timed bus in lock-step runs on simulated time in one process: use bus kind "
+                f"virtual (not {self.bus.kind}), or mode realtime"
+            )
+        for bus in set(faults.buses) - {*wiring.buses, ALL_BUSES}:
+            problems.append(f"faults for bus {bus!r}: not a bus of the wiring ({wiring.buses})")
+        for node in set(faults.nodes) - {"controller", "rig"}:
+            problems.append(f"faults for node {node!r}: the nodes are controller and rig")
+        joints = {j.joint for j in wiring.joints}
+        for driver in faults.drivers:
+            if driver.joint not in joints:
+                problems.append(f"driver fault on {driver.joint!r}: no such joint ({joints})")
+        if problems:
+            raise ConfigError("\n".join(problems))
 
     def sensor_bus_of(self, wiring: Wiring) -> str:
         return self.sensor_bus or wiring.buses[0]

@@ -5,6 +5,11 @@ sensors, steps; the controller waits until every motor and sensor of that tick i
 sends tick k+1. Each side's tick is one call (`lockstep_tick`), so the same ticks run in two
 processes, each blocking on its ports, or interleaved in one thread over the virtual bus.
 
+Lock-step on a timed bus (`hil.can_timing`, simulated time, one process): the rig publishes
+its sensors at the tick's start, answers each command the instant its last bit arrives, and
+steps; the controller then takes what the bus delivered by the next tick, whatever is missing
+(late, dropped, a dead driver), and sends. Nothing waits: missing frames age instead.
+
 Real time: each side paces itself on absolute deadlines of its own clock (period = dt). The rig
 answers every command frame the moment it arrives and steps the plant at each deadline; the
 controller reads what has arrived, computes and sends at each deadline. Deadline misses, tick
@@ -22,6 +27,9 @@ import numpy as np
 
 from hil.bus import BusPort
 from hil.can_log import CanLog
+from hil.can_timing.clock import SimClock
+from hil.can_timing.load import BusLoad
+from hil.can_timing.timed_bus import TimedBus
 from hil.controller_node import ControllerNode, Outgoing
 from hil.errors import HilError, PeerLost
 from hil.receiver import Receiver
@@ -33,6 +41,10 @@ SPIN_S = 0.0002
 """The last part of a wait is spun, not slept: Linux oversleeps by 50-100 µs."""
 CLOSING_WAIT_S = 0.5
 """How long the rig listens for the controller's closing (exit motor mode) frames."""
+STOP_GRACE_S = 0.1
+"""After a joint has failed, how long stop commands go on before the run ends."""
+ENABLE_RETRY_TICKS = 10
+"""Before every motor is heard: how often enter-motor-mode is re-sent to the silent ones."""
 
 
 class Observer(Protocol):
@@ -90,6 +102,14 @@ def sleep_until(deadline_s: float) -> None:
         pass
 
 
+def _timed_buses(ports: dict[str, BusPort]) -> list[TimedBus]:
+    return [bus for port in ports.values() if (bus := port.timed) is not None]
+
+
+def bus_loads(ports: dict[str, BusPort]) -> dict[str, BusLoad]:
+    return {name: bus.load() for name, port in ports.items() if (bus := port.timed) is not None}
+
+
 def _send(ports: dict[str, BusPort], outgoing: Iterable[tuple[str, object]]) -> list:  # type: ignore[type-arg]
     sent = []
     for bus, frame in outgoing:
@@ -136,6 +156,7 @@ class RigReport:
     """Real time: command frame's bus timestamp → the plant step that applies it."""
     stats: LoopStats
     ports: dict[str, dict[str, int]]
+    events: list[tuple[float, str]] = field(default_factory=list)
     error: str | None = None
 
 
@@ -214,6 +235,23 @@ class RigSide:
         _send(self.ports, ((self.rig.sensor_bus, f) for f in self.rig.sensor_frames()))
         self._advance()
 
+    def simulated_tick(self, clock: SimClock) -> None:
+        """One tick on simulated bus time: the sensors at its start, each command answered
+        when its last bit has arrived, then the step (the clock ends at the tick's end)."""
+        rig = self.rig
+        end_s = rig.time_s + rig.config.dt_s
+        _send(self.ports, ((rig.sensor_bus, f) for f in rig.sensor_frames()))
+        buses = _timed_buses(self.ports)
+        while True:
+            self._take(self.rx.drain())
+            self._answer_all()
+            events = [e for bus in buses if (e := bus.next_event_s()) is not None]
+            if not events or min(events) > end_s:
+                break
+            clock.set(max(min(events), clock.now_s()))
+        clock.set(end_s)
+        self._advance()
+
     def free_run(self, duration_s: float) -> None:
         """Step on without commands (a dead controller): the drivers' timeouts act."""
         for _ in range(round(duration_s / self.rig.config.dt_s)):
@@ -288,6 +326,7 @@ class RigSide:
             latency_s=np.asarray(self.latency_s),
             stats=self.stats,
             ports={name: asdict(p.counters) for name, p in self.ports.items()},
+            events=list(rig.events),
             error=self.error,
         )
 
@@ -304,6 +343,13 @@ class ControllerReport:
     stats: LoopStats
     ports: dict[str, dict[str, int]]
     can_log_frames: int
+    link: dict[str, float]
+    """`LinkCounters`: missed replies, oldest measurement used, re-enabled drivers."""
+    failure: str | None
+    failure_s: float | None
+    events: list[tuple[float, str]]
+    buses: dict[str, BusLoad]
+    """Timed buses only: load and losses per bus, as this node's model of the bus saw them."""
     error: str | None = None
 
 
@@ -385,7 +431,24 @@ class ControllerSide:
         self._transmit(self.node.cycle(time_s), time_s)
         self._observe(time_s)
         self._count_tick()
-        return True
+        return not self._stopped(time_s)
+
+    def simulated_tick(self, time_s: float) -> bool:
+        """One tick on simulated bus time: whatever has arrived by `time_s`, computed and sent;
+        False once the run is over (a failed joint's stop commands have had their time)."""
+        self._take(self.rx.drain(), time_s)
+        node = self.node
+        if node.ready:
+            self._transmit(node.cycle(time_s), time_s)
+            self._observe(time_s)
+        elif self.ticks % ENABLE_RETRY_TICKS == ENABLE_RETRY_TICKS - 1:
+            self._transmit(node.enable_unheard_frames(), time_s)
+        self._count_tick()
+        return not self._stopped(time_s)
+
+    def _stopped(self, time_s: float) -> bool:
+        failed_s = self.node.health.failure_s
+        return failed_s is not None and time_s - failed_s >= STOP_GRACE_S
 
     def _observe(self, time_s: float) -> None:
         if self.telemetry is not None:
@@ -426,6 +489,9 @@ class ControllerSide:
             if ended > scheduled + dt:
                 self.stats.deadline_misses += 1
             self._count_tick()
+            if self._stopped(k * dt):
+                self.stop.set()
+                return
             k += 1
             behind = int((time.perf_counter() - start) / dt) - k
             if behind > 0:
@@ -444,8 +510,31 @@ class ControllerSide:
             stats=self.stats,
             ports={name: asdict(p.counters) for name, p in self.ports.items()},
             can_log_frames=self.log.frames if self.log is not None else 0,
+            link=asdict(node.health.counters),
+            failure=node.health.failure,
+            failure_s=node.health.failure_s,
+            events=list(node.health.events),
+            buses=bus_loads(self.ports),
             error=self.error,
         )
+
+
+def simulated_lockstep(
+    rig: RigSide, controller: ControllerSide, clock: SimClock, n_ticks: int
+) -> None:
+    """Both nodes on one simulated bus clock: the rig's tick over [t, t + dt], then the
+    controller's at t + dt."""
+    dt = rig.rig.config.dt_s
+    try:
+        controller.start()
+        for _ in range(n_ticks):
+            rig.simulated_tick(clock)
+            if rig.stop.is_set() or not controller.simulated_tick(clock.now_s()):
+                break
+    finally:
+        controller.close(clock.now_s())
+        for _ in range(round(CLOSING_WAIT_S / 10 / dt)):  # the stop frames cross the bus
+            rig.simulated_tick(clock)
 
 
 def in_process_lockstep(rig: RigSide, controller: ControllerSide, n_ticks: int) -> None:

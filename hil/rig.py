@@ -7,6 +7,9 @@ One tick, as hardware does it: a command frame is answered at once with the driv
 measurement (`answer`); at the tick boundary (`advance`) every driver's torque is limited at the
 measured speed and temperature, the plant steps with those torques held, and the sensor nodes
 publish the new state.
+
+Driver faults (`faults.drivers`) act at their time: a dead driver answers nothing and drives
+no torque from then on; a reset one starts again from its power-on state (out of motor mode).
 """
 
 from collections.abc import Iterable
@@ -16,6 +19,7 @@ import mujoco
 import numpy as np
 from numpy.typing import NDArray
 
+from hil.can_timing.faults import DriverFault
 from hil.plant import Measurements, Plant
 from hil.sensor_frames import ContactSample, ImuSample, encode_contact, encode_imu
 from hil.walk_run import WalkConfig
@@ -42,7 +46,13 @@ class RigLog:
 
 
 class Rig:
-    def __init__(self, wiring: Wiring, config: WalkConfig, sensor_bus: str) -> None:
+    def __init__(
+        self,
+        wiring: Wiring,
+        config: WalkConfig,
+        sensor_bus: str,
+        driver_faults: tuple[DriverFault, ...] = (),
+    ) -> None:
         self.wiring = wiring
         self.config = config
         self.sensor_bus = sensor_bus
@@ -67,6 +77,13 @@ class Rig:
         """Frames on a bus that no driver there is addressed by."""
         self._stepped: set[int] = set()
         """Drivers that answered a frame this tick (already limited at this tick's state)."""
+        index = {j.joint: i for i, j in enumerate(wiring.joints)}
+        self._driver_faults = sorted(
+            ((f.at_s, index[f.joint], f) for f in driver_faults), key=lambda e: (e[0], e[1])
+        )
+        self.dead: set[int] = set()
+        self.events: list[tuple[float, str]] = []
+        """(rig time, what happened): the driver faults as they struck."""
 
     @property
     def time_s(self) -> float:
@@ -104,6 +121,8 @@ class Rig:
             by_driver.setdefault(i, []).append(frame)
         replies: list[CanFrame] = []
         for i, mine in by_driver.items():
+            if i in self.dead:
+                continue
             step = self.drivers[i].step(self.time_s, self._joint_measurement(i), mine)
             replies.extend(step.replies)
             self._stepped.add(i)
@@ -121,8 +140,11 @@ class Rig:
         frame this tick has already limited its torque at this tick's measurement; the others
         step once now, with no frame (their timeout may fire)."""
         t = self.time_s
-        tau = np.empty(len(self.drivers))
+        self._strike(t)
+        tau = np.zeros(len(self.drivers))
         for i, driver in enumerate(self.drivers):
+            if i in self.dead:
+                continue
             if i not in self._stepped:
                 driver.step(t, self._joint_measurement(i))
             tau[i] = joint_to_motor_torque(self.wiring.joints[i], driver.torque_nm)
@@ -142,6 +164,18 @@ class Rig:
         self._measured = self.plant.measure()
         if self.tick % 10 == 0:
             self._check_fall()
+
+    def _strike(self, t: float) -> None:
+        """The driver faults due by now."""
+        while self._driver_faults and self._driver_faults[0][0] <= t:
+            _, i, fault = self._driver_faults.pop(0)
+            joint = self.wiring.joints[i]
+            if fault.dead_at_s is not None:
+                self.dead.add(i)
+                self.events.append((t, f"{joint.joint}: driver dead (silent, no torque)"))
+            else:
+                self.drivers[i] = make_firmware(joint.motor, joint.can_id)
+                self.events.append((t, f"{joint.joint}: driver reset (out of motor mode)"))
 
     def _record(self, t: float, tau: FloatArray) -> None:
         log = self.log

@@ -25,6 +25,7 @@ from typing import Any
 
 from hil.bus import BusConfig, BusPort, open_ports
 from hil.can_log import CanLog
+from hil.can_timing.clock import SimClock
 from hil.controller_node import ControllerNode
 from hil.errors import ConfigError, HilError, PeerLost
 from hil.experiment import Experiment
@@ -35,6 +36,7 @@ from hil.node_loops import (
     RigSide,
     StopFlag,
     in_process_lockstep,
+    simulated_lockstep,
 )
 from hil.rig import Rig
 from hil.telemetry.nodes import CONTROLLER_TYPES, RIG_TYPES, ControllerTelemetry, RigTelemetry
@@ -105,7 +107,8 @@ def _rig_side(
     experiment: Experiment, ports: dict[str, BusPort], stop: StopFlag, beat: Beat, run_id: str
 ) -> RigSide:
     wiring = experiment.load_wiring()
-    rig = Rig(wiring, experiment.walk, experiment.sensor_bus_of(wiring))
+    sensor_bus = experiment.sensor_bus_of(wiring)
+    rig = Rig(wiring, experiment.walk, sensor_bus, experiment.faults.drivers)
     publisher = _publisher(experiment, wiring, "rig", run_id)
     telemetry = RigTelemetry(publisher, rig) if publisher is not None else None
     return RigSide(rig, ports, stop, beat, telemetry)
@@ -121,7 +124,13 @@ def _controller_side(
     options: dict[str, Any],
 ) -> ControllerSide:
     wiring = experiment.load_wiring()
-    node = ControllerNode(wiring, experiment.walk, experiment.sensor_bus_of(wiring), **options)
+    node = ControllerNode(
+        wiring,
+        experiment.walk,
+        experiment.sensor_bus_of(wiring),
+        experiment.stale_limit_s,
+        **options,
+    )
     log = CanLog(Path(can_log)) if can_log else None
     publisher = _publisher(experiment, wiring, "controller", run_id)
     telemetry = ControllerTelemetry(publisher, node) if publisher is not None else None
@@ -197,7 +206,7 @@ def _node_process(
     """A spawned node: open its ports, run, put ("report"|"error", role, payload) on `results`."""
     try:
         experiment = Experiment.model_validate_json(experiment_json)
-        ports = open_ports(BusConfig.model_validate_json(bus_json), role)
+        ports = open_ports(BusConfig.model_validate_json(bus_json), role, experiment.faults)
 
         def heartbeat(tick: int) -> None:
             beat.value = tick
@@ -259,8 +268,9 @@ class HilSession:
     def _run_in_process(self) -> HilResult:
         experiment, n = self.experiment, _n_ticks(self.experiment)
         stop = threading.Event()
-        rig_ports = open_ports(self.bus, "rig")
-        controller_ports = open_ports(self.bus, "controller")
+        clock = SimClock() if experiment.simulated_bus else None
+        rig_ports = open_ports(self.bus, "rig", experiment.faults, clock)
+        controller_ports = open_ports(self.bus, "controller", experiment.faults, clock)
         progress = self.progress
         beat = (lambda tick: progress(tick, n)) if progress is not None else None
         errors: dict[str, str] = {}
@@ -278,7 +288,10 @@ class HilSession:
                 try:
                     _await_subscribers(rig, experiment)
                     _await_subscribers(controller, experiment)
-                    in_process_lockstep(rig, controller, n)
+                    if clock is not None:
+                        simulated_lockstep(rig, controller, clock, n)
+                    else:
+                        in_process_lockstep(rig, controller, n)
                 except HilError as exc:
                     errors["run"] = str(exc)
                 except KeyboardInterrupt:  # the controller has sent its stop frames

@@ -4,7 +4,6 @@ every random draw comes from one generator per bus seeded from `seed` and the bu
 import zlib
 from typing import Self
 
-import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 ALL_BUSES = "*"
@@ -56,6 +55,12 @@ class DriverFault(BaseModel):
     dead_at_s: float | None = Field(None, ge=0)
     reset_at_s: float | None = Field(None, ge=0)
 
+    @property
+    def at_s(self) -> float:
+        at = self.dead_at_s if self.dead_at_s is not None else self.reset_at_s
+        assert at is not None
+        return at
+
     @model_validator(mode="after")
     def _one_kind(self) -> Self:
         if (self.dead_at_s is None) == (self.reset_at_s is None):
@@ -82,7 +87,7 @@ class Faults(BaseModel):
     def for_bus(self, bus: str) -> LinkFaults:
         return self.buses.get(bus, self.buses.get(ALL_BUSES, LinkFaults()))
 
-    def rng(self, bus: str) -> np.random.Generator:
-        """The bus's own generator: the same seed gives the same faults on it, whatever the
-        other buses do."""
-        return np.random.default_rng([self.seed, zlib.crc32(bus.encode())])
+    def bus_seed(self, bus: str) -> int:
+        """The seed of the bus's own generator: the same seed gives the same faults on it,
+        whatever the other buses do."""
+        return zlib.crc32(f"{self.seed}:{bus}".encode())

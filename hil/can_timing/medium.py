@@ -121,6 +121,10 @@ class Medium:
         self.endpoints.remove(endpoint)
         self._pending = [q for q in self._pending if q.sender is not endpoint]
 
+    @property
+    def pending(self) -> int:
+        return len(self._pending)
+
     def duration_s(self, bits: FrameBits) -> float:
         return bits.duration_s(self.bitrate, self.data_bitrate)
 

@@ -25,6 +25,7 @@ import can
 
 from hil.can_timing.clock import WALL_CLOCK, Clock, SimClock
 from hil.can_timing.faults import LinkFaults
+from hil.can_timing.load import BusLoad, bus_load
 from hil.can_timing.medium import BusStats, Endpoint, Medium
 
 DEFAULT_TX_QUEUE_FRAMES = 64
@@ -200,6 +201,18 @@ class TimedBus(can.BusABC):
     @property
     def stats(self) -> BusStats:
         return self._shared.medium.stats
+
+    def load(self) -> BusLoad:
+        medium = self._shared.medium
+        with medium.lock:
+            return bus_load(medium.stats, medium.bitrate, medium.pending)
+
+    def next_event_s(self) -> float | None:
+        """Simulated clock: when the bus next starts or ends a frame (None: idle)."""
+        medium = self._shared.medium
+        with medium.lock:
+            medium.advance(self._clock.now_s())
+            return medium.next_event_s()
 
     def send(self, msg: can.Message, timeout: float | None = None) -> None:
         medium = self._shared.medium

@@ -1,0 +1,57 @@
+"""A bus's load over a run, from what its medium counted."""
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from hil.can_timing.medium import BusStats
+
+
+@dataclass(frozen=True)
+class BusLoad:
+    bitrate: int
+    frames: int
+    bits: int
+    elapsed_s: float
+    """From the first frame queued to the last one's last bit."""
+    load: float
+    """Bus time used / elapsed (error frames included): at most 1."""
+    offered: float
+    """Bits queued / (bitrate · elapsed): above 1 the bus cannot carry what is asked of it."""
+    latency_p50_s: float
+    latency_p99_s: float
+    latency_max_s: float
+    max_queue: int
+    dropped: int
+    error_frames: int
+    lost_bus_off: int
+    tx_overflow: int
+    undelivered: int
+    """Frames still queued at the end (an overloaded bus's backlog)."""
+
+    @property
+    def overloaded(self) -> bool:
+        return self.offered > 1.0 or self.tx_overflow > 0
+
+
+def bus_load(stats: BusStats, bitrate: int, pending: int) -> BusLoad:
+    elapsed = stats.last_s - stats.first_s if stats.first_s is not None else 0.0
+    latency = np.asarray(stats.latency_s) if stats.latency_s else np.zeros(1)
+    scale = bitrate * elapsed if elapsed > 0 else float("inf")
+    return BusLoad(
+        bitrate=bitrate,
+        frames=stats.frames,
+        bits=stats.bits,
+        elapsed_s=elapsed,
+        load=min(1.0, stats.busy_s * bitrate / scale),
+        offered=stats.queued_bits / scale,
+        latency_p50_s=float(np.median(latency)),
+        latency_p99_s=float(np.percentile(latency, 99)),
+        latency_max_s=float(latency.max()),
+        max_queue=stats.max_queue,
+        dropped=stats.dropped,
+        error_frames=stats.error_frames,
+        lost_bus_off=stats.lost_bus_off,
+        tx_overflow=stats.tx_overflow,
+        undelivered=pending,
+    )

@@ -1,0 +1,102 @@
+"""What the controller does when replies go missing or a driver stops driving.
+
+Each motor's and sensor's measurement carries its age: the time since the tick at which it was
+last heard. A measurement up to `stale_limit_s` old is still used, the joint angle extrapolated
+at its last velocity (q + q̇·age) and everything else held; older than that, its joint (or
+sensor) is declared failed, which ends the walk: stop commands go out to every motor, and the
+run ends as a controlled fall with the reason as its event.
+
+A driver that has reset comes back out of motor mode: it answers, but drives no torque. An MIT
+reply reports the torque the driver applies; `RESET_TICKS` replies in a row that report less
+than a tenth of a clearly non-zero command mark the driver for a new enter-motor-mode frame.
+"""
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import NDArray
+
+FloatArray = NDArray[np.float64]
+DEFAULT_STALE_LIMIT_S = 0.02
+RESET_MIN_COMMAND_NM = 2.0
+RESET_TICKS = 3
+
+
+@dataclass
+class LinkCounters:
+    missed_replies: int = 0
+    """Motor-ticks without a fresh reply (the held, extrapolated value was used)."""
+    missed_sensor_samples: int = 0
+    max_age_s: float = 0.0
+    """The oldest measurement the controller still used."""
+    reenabled: int = 0
+    """Enter-motor-mode frames re-sent to drivers found not driving (a reset)."""
+
+
+@dataclass
+class LinkHealth:
+    joints: list[str]
+    stale_limit_s: float = DEFAULT_STALE_LIMIT_S
+    counters: LinkCounters = field(default_factory=LinkCounters)
+    failure: str | None = None
+    failure_s: float | None = None
+    events: list[tuple[float, str]] = field(default_factory=list)
+    _heard_s: list[float | None] = field(default_factory=list)
+    _sensor_heard_s: dict[str, float | None] = field(default_factory=dict)
+    _not_driving: list[int] = field(default_factory=list)
+
+    def __post_init__(self) -> None:
+        self._heard_s = [None] * len(self.joints)
+        self._not_driving = [0] * len(self.joints)
+
+    def ages_s(
+        self, time_s: float, answered: list[bool], sensors_fresh: dict[str, bool]
+    ) -> FloatArray:
+        """Each motor's measurement age at this tick; declares a failure past the limit."""
+        for i, fresh in enumerate(answered):
+            if fresh or self._heard_s[i] is None:
+                self._heard_s[i] = time_s
+            else:
+                self.counters.missed_replies += 1
+        ages = np.array([time_s - (h if h is not None else time_s) for h in self._heard_s])
+        sensor_ages = {}
+        for name, fresh in sensors_fresh.items():
+            if fresh or self._sensor_heard_s.get(name) is None:
+                self._sensor_heard_s[name] = time_s
+            else:
+                self.counters.missed_sensor_samples += 1
+            heard = self._sensor_heard_s[name]
+            sensor_ages[name] = time_s - (heard if heard is not None else time_s)
+        stale = [(a, j) for a, j in zip(ages, self.joints, strict=True) if a > self.stale_limit_s]
+        stale += [(a, n) for n, a in sensor_ages.items() if a > self.stale_limit_s]
+        if stale and self.failure is None:
+            age, name = max(stale)
+            self._fail(time_s, f"{name}: no reply for {age * 1e3:.0f} ms")
+        used = max([0.0, *ages, *sensor_ages.values()])
+        if self.failure is None:
+            self.counters.max_age_s = max(self.counters.max_age_s, used)
+        return ages
+
+    def _fail(self, time_s: float, reason: str) -> None:
+        self.failure, self.failure_s = reason, time_s
+        self.events.append((time_s, f"failed: {reason}; stop commands sent"))
+
+    def not_driving(self, commanded_nm: FloatArray, reported_nm: list[float]) -> list[int]:
+        """Motors to re-enable: those whose replies have reported, `RESET_TICKS` ticks in a
+        row, under a tenth of a command of at least `RESET_MIN_COMMAND_NM`."""
+        again = []
+        for i, (command, reported) in enumerate(zip(commanded_nm, reported_nm, strict=True)):
+            idle = (
+                abs(command) >= RESET_MIN_COMMAND_NM
+                and np.isfinite(reported)
+                and abs(reported) < 0.1 * abs(command)
+            )
+            self._not_driving[i] = self._not_driving[i] + 1 if idle else 0
+            if self._not_driving[i] >= RESET_TICKS:
+                self._not_driving[i] = 0
+                again.append(i)
+        return again
+
+    def reenabled(self, time_s: float, joint: str) -> None:
+        self.counters.reenabled += 1
+        self.events.append((time_s, f"{joint}: driver not driving (reset?): motor mode re-entered"))
