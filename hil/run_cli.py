@@ -5,13 +5,15 @@ from collections.abc import Mapping
 from pathlib import Path
 
 import click
+import yaml
 
-from hil.bus import BusConfig
+from hil.bus import BusConfig, BusTiming
+from hil.can_timing.faults import Faults
 from hil.direct import run_direct
 from hil.experiment import Experiment, load_experiment
 from hil.run_summary import comparison_rows, format_table, summary_rows
 from hil.session import HilSession
-from motor_models.config_io import validate
+from motor_models.config_io import load_model, validate
 
 
 @click.command("run")
@@ -47,6 +49,19 @@ from motor_models.config_io import validate
     help="Record the run's telemetry to this MCAP file (Foxglove opens it).",
 )
 @click.option(
+    "--bitrate",
+    type=click.IntRange(1, 1_000_000),
+    help="Give the bus a real bus's timing at this bitrate, bit/s (frame lengths, arbitration, "
+    "load) [default: the experiment's bus.timing, else none].",
+)
+@click.option(
+    "--faults",
+    "faults_spec",
+    metavar="FILE|YAML",
+    help="Fault injection (the experiment's faults: section), as a YAML file or inline, e.g. "
+    "'{seed: 1, buses: {\"*\": {drop_rate: 0.01}}}'. Bus faults need a timed bus (--bitrate).",
+)
+@click.option(
     "--compare", is_flag=True, help="Also run the direct loop on the same scenario and compare."
 )
 def run(
@@ -59,6 +74,8 @@ def run(
     speed_m_s: float | None,
     can_log: Path | None,
     record: Path | None,
+    bitrate: int | None,
+    faults_spec: str | None,
     compare: bool,
 ) -> None:
     """Run a HIL experiment: the rig (MuJoCo plant, emulated motor drivers, IMU and contact
@@ -68,6 +85,7 @@ def run(
     experiment = load_experiment(experiment_file) if experiment_file else Experiment()
     walk = {"controller": controller, "duration_s": duration_s, "speed_m_s": speed_m_s}
     experiment = _with_options(experiment, bus, channels, mode, walk)
+    experiment = _with_bus_physics(experiment, bitrate, faults_spec)
     session = HilSession(experiment, can_log=str(can_log) if can_log else None, record=record)
     click.echo(
         f"bus: {session.bus.kind} ({', '.join(session.bus.channels.values())}), "
@@ -100,6 +118,28 @@ def run(
         click.echo(f"{role}: {error}", err=True)
     if not result.ok:
         raise SystemExit(130 if result.interrupted else 1)
+
+
+def _with_bus_physics(
+    experiment: Experiment, bitrate: int | None, faults_spec: str | None
+) -> Experiment:
+    """The experiment with --bitrate and --faults on top."""
+    data = experiment.model_dump()
+    if bitrate is not None:
+        timing = experiment.bus.timing or BusTiming()
+        data["bus"]["timing"] = timing.model_copy(update={"bitrate": bitrate}).model_dump()
+    if faults_spec is not None:
+        if Path(faults_spec).is_file():
+            data["faults"] = load_model(Faults, Path(faults_spec)).model_dump()
+        else:
+            try:
+                parsed = yaml.safe_load(faults_spec)
+            except yaml.YAMLError as exc:
+                raise click.BadParameter(
+                    f"not a file, nor YAML: {exc}", param_hint="--faults"
+                ) from exc
+            data["faults"] = validate(Faults, parsed, "--faults").model_dump()
+    return validate(Experiment, data, "hil run options")
 
 
 def _with_options(

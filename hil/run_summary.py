@@ -38,9 +38,12 @@ def _commanded(walk: WalkConfig) -> str:
 
 
 def outcome(result: HilResult) -> str:
-    rig = result.rig
+    rig, controller = result.rig, result.controller
     if result.interrupted:
         return "INTERRUPTED (Ctrl-C)"
+    if controller is not None and controller.failure is not None:
+        assert controller.failure_s is not None
+        return f"STOPPED at {controller.failure_s:.3f} s: {controller.failure}; stop commands sent"
     if rig is not None and rig.fall_reason:
         return f"FELL at {rig.fall_time_s:.2f} s: {rig.fall_reason}"
     if result.errors:
@@ -113,10 +116,55 @@ def summary_rows(result: HilResult) -> list[tuple[str, str]]:
         if experiment.mode == "realtime":
             rows.append(("latency cmd→torque", _percentiles_us(rig.latency_s)))
             rows.append(("rig step lateness", _percentiles_us(rig.stats.lateness_s)))
+    rows += _bus_rows(result)
     for role, report in (("controller", controller), ("rig", rig)):
         if report is not None and report.stats.telemetry_s:
             rows.append((f"telemetry ({role})", _percentiles_us(report.stats.telemetry_s)))
     rows.append(("wall time", f"{result.wall_s:.1f} s for {walk.duration_s:g} s simulated"))
+    return rows
+
+
+def _bus_rows(result: HilResult) -> list[tuple[str, str]]:
+    """Per timed bus: load, latency, losses; then the faults seen and the events."""
+    controller, rig = result.controller, result.rig
+    rows = []
+    if controller is not None:
+        for name, load in controller.buses.items():
+            flag = "  OVERLOADED" if load.overloaded else ""
+            rows.append(
+                (
+                    f"bus {name}",
+                    f"{load.bitrate / 1e6:g} Mbit/s, load {100 * load.load:.1f}% "
+                    f"(offered {100 * load.offered:.1f}%), {load.frames} frames{flag}",
+                )
+            )
+            rows.append(
+                (
+                    "  queued → received",
+                    f"p50 {load.latency_p50_s * 1e6:.0f}, p99 {load.latency_p99_s * 1e6:.0f}, "
+                    f"max {load.latency_max_s * 1e6:.0f} µs",
+                )
+            )
+            rows.append(
+                (
+                    "  lost",
+                    f"dropped {load.dropped}, error frames {load.error_frames}, bus-off "
+                    f"{load.lost_bus_off}, tx queue full {load.tx_overflow}, "
+                    f"still queued {load.undelivered}",
+                )
+            )
+        link = controller.link
+        if controller.buses or link["missed_replies"] or link["missed_sensor_samples"]:
+            rows.append(
+                (
+                    "faults seen",
+                    f"missed replies {link['missed_replies']:.0f}, missed sensor samples "
+                    f"{link['missed_sensor_samples']:.0f}, oldest measurement used "
+                    f"{link['max_age_s'] * 1e3:.0f} ms, drivers re-enabled {link['reenabled']:.0f}",
+                )
+            )
+    events = sorted([*(rig.events if rig else []), *(controller.events if controller else [])])
+    rows += [("event", f"{t:.3f} s  {text}") for t, text in events]
     return rows
 
 

@@ -134,10 +134,11 @@ class Medium:
         stats = self.stats
         if stats.first_s is None:
             stats.first_s = now_s
+        bits = frame_bits(message)
+        stats.queued_bits += bits.total_bits
         if sender.queued >= sender.tx_queue_frames:
             stats.tx_overflow += 1
             return False
-        bits = frame_bits(message)
         delay = 0.0
         for faults in (self.faults, sender.faults):
             delay += faults.delay_s
@@ -146,7 +147,6 @@ class Medium:
         self._pending.append(Queued(now_s, now_s + delay, self._seq, message, sender, bits))
         self._seq += 1
         sender.queued += 1
-        stats.queued_bits += bits.total_bits
         stats.max_queue = max(stats.max_queue, len(self._pending))
         return True
 
