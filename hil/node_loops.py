@@ -391,12 +391,17 @@ class ControllerSide:
         """Enter motor mode on every motor."""
         self._transmit(self.node.enable_frames(), 0.0)
 
-    def close(self, time_s: float) -> None:
-        """Leave motor mode on every motor (also after an error: best effort)."""
+    def close(self, time_s: float, log_after: Callable[[], float] | None = None) -> None:
+        """Leave motor mode on every motor (also after an error: best effort). `log_after`:
+        simulated bus, steps the rig on and returns the time; the frames it brings (the
+        drivers' last replies) are logged too, so the log holds everything the bus carried."""
         try:
             self._transmit(self.node.disable_frames(), time_s)
         except HilError as exc:
             self.error = self.error or f"stop frames not sent: {exc}"
+        if log_after is not None:
+            done_s = log_after()
+            self._take(self.rx.drain(), done_s)
         if self.log is not None:
             self.log.close()
 
@@ -532,9 +537,13 @@ def simulated_lockstep(
             if rig.stop.is_set() or not controller.simulated_tick(clock.now_s()):
                 break
     finally:
-        controller.close(clock.now_s())
-        for _ in range(round(CLOSING_WAIT_S / 10 / dt)):  # the stop frames cross the bus
-            rig.simulated_tick(clock)
+
+        def closing() -> float:  # the stop frames cross the bus, the drivers answer
+            for _ in range(round(CLOSING_WAIT_S / 10 / dt)):
+                rig.simulated_tick(clock)
+            return clock.now_s()
+
+        controller.close(clock.now_s(), closing)
 
 
 def in_process_lockstep(rig: RigSide, controller: ControllerSide, n_ticks: int) -> None:

@@ -131,6 +131,7 @@ class Medium:
     # --- queueing ------------------------------------------------------------------------------
     def enqueue(self, sender: Endpoint, message: can.Message, now_s: float) -> bool:
         """Queue a frame; False (counted) if the sender's transmit queue is full."""
+        self.advance(now_s, before=True)  # what has left the queue by now
         stats = self.stats
         if stats.first_s is None:
             stats.first_s = now_s
@@ -174,8 +175,10 @@ class Medium:
         contest = self._contest()
         return None if contest is None else contest[0]
 
-    def advance(self, now_s: float) -> None:
-        """Settle every transmission that starts, and deliver every frame that ends, by now."""
+    def advance(self, now_s: float, before: bool = False) -> None:
+        """Settle every transmission that starts, and deliver every frame that ends, by now.
+        `before`: only the transmissions that start before now (a frame queued now still
+        meets the others queued at this instant)."""
         while True:
             if self._in_flight is not None:
                 frame, end_s, corrupted = self._in_flight
@@ -184,7 +187,7 @@ class Medium:
                 self._in_flight = None
                 self._finish(frame, end_s, corrupted)
             contest = self._contest()
-            if contest is None or contest[0] > now_s:
+            if contest is None or contest[0] > now_s or (before and contest[0] == now_s):
                 return
             self._start(*contest)
 

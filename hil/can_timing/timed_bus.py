@@ -205,6 +205,8 @@ class TimedBus(can.BusABC):
     def load(self) -> BusLoad:
         medium = self._shared.medium
         with medium.lock:
+            if self._simulated:
+                medium.advance(self._clock.now_s())
             return bus_load(medium.stats, medium.bitrate, medium.pending)
 
     def next_event_s(self) -> float | None:
