@@ -82,6 +82,11 @@ class Experiment(BaseModel):
                 f"a timed bus in lock-step runs on simulated time in one process: use bus kind "
                 f"virtual (not {self.bus.kind}), or mode realtime"
             )
+        if faults.drivers and self.mode == "lockstep" and self.bus.timing is None:
+            problems.append(
+                "driver faults in lock-step need a timed bus (bus.timing or --bitrate): on its "
+                "simulated time the controller can tell a dead driver from a slow peer"
+            )
         for bus in set(faults.buses) - {*wiring.buses, ALL_BUSES}:
             problems.append(f"faults for bus {bus!r}: not a bus of the wiring ({wiring.buses})")
         for node in set(faults.nodes) - {"controller", "rig"}:
