@@ -2,6 +2,7 @@
 python-can interface plugin. (The lengths are checked against can-utils' canbusload in the
 SocketCAN suite, tests/socketcan/test_frame_lengths.py.)"""
 
+import itertools
 import subprocess
 import sys
 import time
@@ -32,6 +33,14 @@ def test_unstuffed_lengths_match_the_kernel_table() -> None:
     assert _unstuffed(can.Message(arbitration_id=0x1555555, data=bytes(8))) == 131
     assert _unstuffed(_msg(0x555, bytes(64), is_fd=True)) == 579
     assert _unstuffed(can.Message(arbitration_id=0x1555555, data=bytes(64), is_fd=True)) == 598
+
+
+def test_a_remote_frame_sends_no_data_field_whatever_its_dlc() -> None:
+    """SOF..DLC (19 bits), CRC (15), closing (13) = 47 unstuffed bits, for DLC 0 or 8."""
+    for dlc in (0, 8):
+        assert _unstuffed(_msg(0x555, b"", is_remote_frame=True, dlc=dlc)) == 47
+    extended = can.Message(arbitration_id=0x1555555, is_remote_frame=True, dlc=8)
+    assert _unstuffed(extended) == 67
 
 
 @given(
@@ -171,7 +180,7 @@ def test_wall_clock_frames_arrive_paced_at_the_bitrate() -> None:
             a.send(_msg(i, bytes(8)))
         stamps = [m.timestamp for m in (b.recv(1.0) for _ in range(10)) if m is not None]
         assert len(stamps) == 10
-        gaps = [y - x for x, y in zip(stamps, stamps[1:], strict=False)]
+        gaps = [y - x for x, y in itertools.pairwise(stamps)]
         assert all(g >= 100 / 125_000 for g in gaps)  # every 8-byte frame is ≥ 111 bits
     finally:
         a.shutdown()
