@@ -29,22 +29,33 @@ def _us(values_s: np.ndarray) -> str:
 
 
 def _run(
-    kind: str, mode: str, duration_s: float, dt_s: float = 0.001, held: bool = False
+    kind: str,
+    mode: str,
+    duration_s: float,
+    dt_s: float = 0.001,
+    held: bool = False,
+    bitrate: int | None = None,
 ) -> HilResult:
+    """`bitrate`: on a timed bus (`hil.can_timing`) at that bitrate."""
     hold_s = duration_s + 1.0 if held else WalkConfig().hold_s
     walk = WalkConfig(duration_s=duration_s, dt_s=dt_s, hold_s=hold_s)
-    return HilSession(Experiment(mode=mode, bus={"kind": kind}, walk=walk)).run()
+    bus = {"kind": kind, "timing": None if bitrate is None else {"bitrate": bitrate}}
+    return HilSession(Experiment(mode=mode, bus=bus, walk=walk)).run()
 
 
 def lockstep_table(duration_s: float) -> None:
     print(f"\nLock-step, TSC-QP, {duration_s:g} s at 0.5 m/s: wall time per simulated second")
     print(f"{'bus':<15}{'result':>10}{'distance m':>12}{'wall s':>8}{'RTF':>6}{'frames':>9}")
-    for kind in ("virtual", "udp_multicast"):
-        result = _run(kind, "lockstep", duration_s)
+    for label, kind, bitrate in (
+        ("virtual", "virtual", None),
+        ("virtual, timed", "virtual", 1_000_000),
+        ("udp_multicast", "udp_multicast", None),
+    ):
+        result = _run(kind, "lockstep", duration_s, bitrate=bitrate)
         assert result.controller is not None
         frames = sum(p["sent"] + p["received"] for p in result.controller.ports.values())
         print(
-            f"{kind:<15}{outcome(result)[:10]:>10}{distance_m(result):>12.2f}"
+            f"{label:<15}{outcome(result)[:10]:>10}{distance_m(result):>12.2f}"
             f"{result.wall_s:>8.1f}{duration_s / result.wall_s:>6.2f}{frames:>9}"
         )
 

@@ -23,6 +23,7 @@ from pydantic import BaseModel, ConfigDict, Field
 
 from hil.can_timing.clock import Clock
 from hil.can_timing.faults import Faults
+from hil.can_timing.medium import copy_message as to_message
 from hil.can_timing.timed_bus import DEFAULT_TX_QUEUE_FRAMES, TimedBus
 from hil.errors import BusError
 from motor_models.frames import CanFrame
@@ -115,19 +116,6 @@ class PortCounters:
     """Own frames handed back by udp_multicast's loopback and dropped."""
     enobufs: int = 0
     """SocketCAN sends refused with ENOBUFS (transmit queue full) and retried."""
-
-
-def to_message(frame: CanFrame | can.Message, **fields: Any) -> can.Message:
-    """A python-can message with a frame's id, data and flags, and the given other fields."""
-    return can.Message(
-        arbitration_id=frame.arbitration_id,
-        data=frame.data,
-        is_extended_id=frame.is_extended_id,
-        is_remote_frame=frame.is_remote_frame,
-        is_fd=frame.is_fd,
-        dlc=frame.dlc,
-        **fields,
-    )
 
 
 class BusPort:

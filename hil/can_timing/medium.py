@@ -13,16 +13,33 @@ import threading
 from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import Any
 
 import can
 import numpy as np
 
 from hil.can_timing.faults import LinkFaults
 from hil.can_timing.frame_bits import FrameBits, frame_bits
+from motor_models.frames import FrameLike
 
 ERROR_FRAME_BITS = 17
 """Error flag (6), error delimiter (8), intermission (3): what a bit error costs on top of the
 bits sent before it."""
+
+
+def copy_message(frame: FrameLike, **fields: Any) -> can.Message:
+    """A python-can message with a frame's id, flags, DLC and data (a `CanFrame` or a
+    `can.Message`), and the given other fields."""
+    return can.Message(
+        arbitration_id=frame.arbitration_id,
+        is_extended_id=frame.is_extended_id,
+        is_remote_frame=frame.is_remote_frame,
+        is_fd=frame.is_fd,
+        bitrate_switch=bool(getattr(frame, "bitrate_switch", False)),
+        dlc=getattr(frame, "dlc", None),
+        data=frame.data,
+        **fields,
+    )
 
 
 @dataclass(slots=True)
@@ -248,17 +265,8 @@ class Medium:
         for endpoint in self.endpoints:
             if endpoint is sender and not endpoint.receive_own:
                 continue
-            copy = can.Message(
-                timestamp=end_s,
-                arbitration_id=message.arbitration_id,
-                is_extended_id=message.is_extended_id,
-                is_remote_frame=message.is_remote_frame,
-                is_fd=message.is_fd,
-                bitrate_switch=message.bitrate_switch,
-                dlc=message.dlc,
-                data=message.data,
-                channel=message.channel,
-                is_rx=endpoint is not sender,
+            copy = copy_message(
+                message, timestamp=end_s, channel=message.channel, is_rx=endpoint is not sender
             )
             endpoint.inbox.append(copy)
         self.lock.notify_all()

@@ -19,14 +19,16 @@ meet in arbitration exactly. Two clocks:
 import os
 import threading
 import time
+from dataclasses import dataclass
 from typing import Any
 
 import can
+import numpy as np
 
 from hil.can_timing.clock import WALL_CLOCK, Clock, SimClock
 from hil.can_timing.faults import LinkFaults
 from hil.can_timing.load import BusLoad, bus_load
-from hil.can_timing.medium import BusStats, Endpoint, Medium
+from hil.can_timing.medium import BusStats, Endpoint, Medium, copy_message
 
 DEFAULT_TX_QUEUE_FRAMES = 64
 """Transmit queue per node; a send beyond it is dropped and counted (`tx_overflow`)."""
@@ -36,28 +38,29 @@ _media: dict[str, "_SharedMedium"] = {}
 _media_lock = threading.Lock()
 
 
+@dataclass(frozen=True)
+class BusSettings:
+    """What every node opening one channel in a process must agree on."""
+
+    bitrate: int
+    data_bitrate: int | None
+    faults: LinkFaults
+    seed: int
+    clock: Clock
+
+
 class _SharedMedium:
     """A process's model of one bus, and (wall clock) its wrapped bus and threads."""
 
-    def __init__(
-        self,
-        channel: str,
-        bitrate: int,
-        data_bitrate: int | None,
-        faults: LinkFaults,
-        seed: int,
-        clock: Clock,
-        inner: dict[str, Any] | None,
-    ) -> None:
-        import numpy as np
-
-        self.settings = (bitrate, data_bitrate, faults, seed, clock)
-        self.clock = clock
+    def __init__(self, channel: str, settings: BusSettings, inner: dict[str, Any] | None) -> None:
+        self.settings = settings
+        self.clock = settings.clock
         self.tag = f"timed:{os.getpid()}:{id(self)}"
         self.inner = None if inner is None else can.Bus(**inner)
         forward = None if self.inner is None else self._forward
+        rng = np.random.default_rng(settings.seed)
         self.medium = Medium(
-            channel, bitrate, data_bitrate, faults, np.random.default_rng(seed), forward
+            channel, settings.bitrate, settings.data_bitrate, settings.faults, rng, forward
         )
         self._running = True
         self._threads: list[threading.Thread] = []
@@ -69,17 +72,7 @@ class _SharedMedium:
 
     def _forward(self, message: can.Message) -> None:
         assert self.inner is not None
-        out = can.Message(
-            arbitration_id=message.arbitration_id,
-            is_extended_id=message.is_extended_id,
-            is_remote_frame=message.is_remote_frame,
-            is_fd=message.is_fd,
-            bitrate_switch=message.bitrate_switch,
-            dlc=message.dlc,
-            data=message.data,
-            channel=self.tag,
-        )
-        self.inner.send(out)
+        self.inner.send(copy_message(message, channel=self.tag))
 
     def _schedule(self) -> None:
         """Wall clock: settle the bus at each of its events."""
@@ -116,26 +109,17 @@ class _SharedMedium:
             self.inner.shutdown()
 
 
-def _shared(
-    channel: str,
-    bitrate: int,
-    data_bitrate: int | None,
-    faults: LinkFaults,
-    seed: int,
-    clock: Clock,
-    inner: dict[str, Any],
-) -> _SharedMedium:
+def _shared(channel: str, settings: BusSettings, inner: dict[str, Any]) -> _SharedMedium:
     with _media_lock:
         shared = _media.get(channel)
-        settings = (bitrate, data_bitrate, faults, seed, clock)
         if shared is None:
-            wrapped = None if isinstance(clock, SimClock) else inner
-            shared = _SharedMedium(channel, bitrate, data_bitrate, faults, seed, clock, wrapped)
+            wrapped = None if isinstance(settings.clock, SimClock) else inner
+            shared = _SharedMedium(channel, settings, wrapped)
             _media[channel] = shared
         elif shared.settings != settings:
             raise ValueError(
-                f"timed bus {channel!r} is already open in this process with other settings "
-                f"(bitrate, data bitrate, faults, seed, clock): {shared.settings} != {settings}"
+                f"timed bus {channel!r} is already open in this process with other settings: "
+                f"{shared.settings} != {settings}"
             )
         return shared
 
@@ -173,15 +157,14 @@ class TimedBus(can.BusABC):
         self._clock = clock if clock is not None else WALL_CLOCK
         self._channel = str(channel)
         inner = {"interface": inner_interface, "channel": channel, **inner_kwargs}
-        self._shared = _shared(
-            self._channel,
+        settings = BusSettings(
             int(bitrate),
             None if data_bitrate is None else int(data_bitrate),
             LinkFaults.model_validate(faults or {}),
             int(seed),
             self._clock,
-            inner,
         )
+        self._shared = _shared(self._channel, settings, inner)
         medium = self._shared.medium
         with medium.lock:
             self._endpoint: Endpoint = medium.attach(
