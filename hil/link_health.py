@@ -1,10 +1,12 @@
 """What the controller does when replies go missing or a driver stops driving.
 
 Each motor's and sensor's measurement carries its age: the time since the tick at which it was
-last heard. A measurement up to `stale_limit_s` old is still used, the joint angle extrapolated
-at its last velocity (q + q̇·age) and everything else held; older than that, its joint (or
-sensor) is declared failed, which ends the walk: stop commands go out to every motor, and the
-run ends as a controlled fall with the reason as its event.
+last heard, and is used so, the joint angle extrapolated at its last velocity (q + q̇·age) and
+everything else held. A motor whose command has waited longer than `stale_limit_s` for a reply
+(a sensor silent that long) is declared failed (`STARTUP_LIMIT_S` until the first tick at which
+everyone was fresh), which ends the walk: stop commands go out to every motor, and the run ends
+as a controlled fall with the reason as its event. The wait is counted from the command, not
+from the last reply: a controller that stalled sent nothing, so nothing was owed to it.
 
 A driver that has reset comes back out of motor mode: it answers, but drives no torque. An MIT
 reply reports the torque the driver applies; `RESET_TICKS` replies in a row that report less
@@ -18,6 +20,9 @@ from numpy.typing import NDArray
 
 FloatArray = NDArray[np.float64]
 DEFAULT_STALE_LIMIT_S = 0.02
+STARTUP_LIMIT_S = 1.0
+"""Until the first tick at which every motor and sensor is fresh (a peer still starting up,
+a first frame lost), the limit is this long instead."""
 RESET_MIN_COMMAND_NM = 2.0
 RESET_TICKS = 3
 
@@ -38,26 +43,37 @@ class LinkHealth:
     joints: list[str]
     stale_limit_s: float = DEFAULT_STALE_LIMIT_S
     counters: LinkCounters = field(default_factory=LinkCounters)
+    armed: bool = False
+    """Past the first tick at which every motor and sensor was fresh."""
     failure: str | None = None
     failure_s: float | None = None
     events: list[tuple[float, str]] = field(default_factory=list)
     _heard_s: list[float | None] = field(default_factory=list)
+    _owed_since_s: list[float | None] = field(default_factory=list)
+    """Per motor: when the oldest command still without a reply was sent."""
     _sensor_heard_s: dict[str, float | None] = field(default_factory=dict)
     _not_driving: list[int] = field(default_factory=list)
 
     def __post_init__(self) -> None:
         self._heard_s = [None] * len(self.joints)
+        self._owed_since_s = [None] * len(self.joints)
         self._not_driving = [0] * len(self.joints)
 
     def ages_s(
         self, time_s: float, answered: list[bool], sensors_fresh: dict[str, bool]
     ) -> FloatArray:
-        """Each motor's measurement age at this tick; declares a failure past the limit."""
+        """Each motor's measurement age at this tick, before this tick's commands go out;
+        declares a failure past the limit."""
+        owed = []
         for i, fresh in enumerate(answered):
             if fresh or self._heard_s[i] is None:
                 self._heard_s[i] = time_s
+                self._owed_since_s[i] = None
             else:
                 self.counters.missed_replies += 1
+            since = self._owed_since_s[i]
+            owed.append(0.0 if since is None else time_s - since)
+            self._owed_since_s[i] = time_s if since is None else since
         ages = np.array([time_s - (h if h is not None else time_s) for h in self._heard_s])
         sensor_ages = {}
         for name, fresh in sensors_fresh.items():
@@ -67,8 +83,10 @@ class LinkHealth:
                 self.counters.missed_sensor_samples += 1
             heard = self._sensor_heard_s[name]
             sensor_ages[name] = time_s - (heard if heard is not None else time_s)
-        stale = [(a, j) for a, j in zip(ages, self.joints, strict=True) if a > self.stale_limit_s]
-        stale += [(a, n) for n, a in sensor_ages.items() if a > self.stale_limit_s]
+        self.armed = self.armed or (all(answered) and all(sensors_fresh.values()))
+        limit = self.stale_limit_s if self.armed else max(self.stale_limit_s, STARTUP_LIMIT_S)
+        stale = [(a, j) for a, j in zip(owed, self.joints, strict=True) if a > limit]
+        stale += [(a, n) for n, a in sensor_ages.items() if a > limit]
         if stale and self.failure is None:
             age, name = max(stale)
             self._fail(time_s, f"{name}: no reply for {age * 1e3:.0f} ms")

@@ -272,6 +272,7 @@ class RigSide:
         """Wait for motor mode on every driver, then run on the rig's own clock until the
         controller leaves motor mode, the robot falls, or n_ticks + margin_ticks pass."""
         rig, dt = self.rig, self.rig.config.dt_s
+        freeze_garbage()  # before the drivers answer: a collection then would silence them
         deadline = time.perf_counter() + startup_timeout_s
         while not rig.all_active:
             if self.stop.is_set():
@@ -280,16 +281,17 @@ class RigSide:
                 raise PeerLost(f"no motor-mode command within {startup_timeout_s:g} s")
             self._take(self.rx.poll(0.01))
             self._answer_all()
-        freeze_garbage()
         start = time.perf_counter()
         pending: list[float] = []
         for k in range(n_ticks + margin_ticks):
             tick_deadline = start + (k + 1) * dt
-            while (remaining := tick_deadline - time.perf_counter()) > 0.0:
-                frames = self.rx.poll(remaining)
-                self._take(frames)
+            while True:  # answer as frames come; at least once, however late the step is
+                remaining = tick_deadline - time.perf_counter()
+                self._take(self.rx.poll(max(0.0, remaining)))
                 for _, message in self._answer_all():
                     pending.append(message.timestamp)
+                if remaining <= 0.0 or time.perf_counter() >= tick_deadline:
+                    break
             began = time.perf_counter()
             self.stats.lateness_s.append(began - tick_deadline)
             applied = time.time()

@@ -138,3 +138,23 @@ def test_bus_faults_without_timing_and_timing_in_lockstep_over_udp_are_refused()
             bus=BusConfig(timing=BusTiming()),
             faults=Faults.model_validate({"buses": {"can7": {"drop_rate": 0.1}}}),
         ).load_wiring()
+
+
+def test_real_time_over_udp_processes_on_timed_buses_reports_each_bus() -> None:
+    """Wall clock: each process holds its own model of each bus, its own frames timed, the
+    other process's counted as they arrive. The robot stays on the gantry, and the stale
+    watchdog is widened past this machine's stalls: the test is about the buses, not 1 kHz."""
+    experiment = Experiment(
+        mode="realtime",
+        bus=BusConfig(kind="udp_multicast", timing=BusTiming(bitrate=1_000_000)),
+        walk=WalkConfig(duration_s=2.0, hold_s=10.0),
+        stale_limit_s=1.0,
+    )
+    result = HilSession(experiment).run()
+    controller = result.controller
+    assert not result.errors and controller is not None and controller.failure is None
+    assert set(controller.buses) == {"can0", "can1"}
+    for bus, load in controller.buses.items():
+        sent_and_heard = controller.ports[bus]["sent"] + controller.ports[bus]["received"]
+        assert load.frames >= 0.99 * sent_and_heard > 1000  # the other process's counted too
+        assert 0.05 < load.load < 1.0 and load.latency_p50_s >= 101e-6  # ≥ one 6-byte reply
