@@ -85,11 +85,11 @@ class LinkHealth:
             sensor_ages[name] = time_s - (heard if heard is not None else time_s)
         self.armed = self.armed or (all(answered) and all(sensors_fresh.values()))
         limit = self.stale_limit_s if self.armed else max(self.stale_limit_s, STARTUP_LIMIT_S)
-        stale = [(a, j) for a, j in zip(owed, self.joints, strict=True) if a > limit]
-        stale += [(a, n) for n, a in sensor_ages.items() if a > limit]
+        stale = [(a, f"{j}: no reply") for a, j in zip(owed, self.joints, strict=True) if a > limit]
+        stale += [(a, f"{n}: no sample") for n, a in sensor_ages.items() if a > limit]
         if stale and self.failure is None:
-            age, name = max(stale)
-            self._fail(time_s, f"{name}: no reply for {age * 1e3:.0f} ms")
+            age, what = max(stale)
+            self._fail(time_s, f"{what} for {age * 1e3:.0f} ms")
         used = max([0.0, *ages, *sensor_ages.values()])
         if self.failure is None:
             self.counters.max_age_s = max(self.counters.max_age_s, used)

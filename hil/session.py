@@ -69,8 +69,13 @@ class HilResult:
         return self.rig is not None and self.rig.fall_reason is not None
 
     @property
+    def stopped(self) -> bool:
+        """The controller failed a joint and stopped the run (a controlled fall)."""
+        return self.controller is not None and self.controller.failure is not None
+
+    @property
     def ok(self) -> bool:
-        return not self.errors and not self.fell and not self.interrupted
+        return not self.errors and not self.fell and not self.interrupted and not self.stopped
 
 
 def _n_ticks(experiment: Experiment) -> int:

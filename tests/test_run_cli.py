@@ -57,6 +57,8 @@ def test_run_help_lists_the_options() -> None:
         "--can-log",
         "--channel",
         "--compare",
+        "--bitrate",
+        "--faults",
     ):
         assert option in result.output
 
@@ -67,3 +69,36 @@ def test_bus_option_never_drops_the_experiments_channels(tmp_path: Path) -> None
     result = CliRunner().invoke(cli, ["run", str(experiment), "--bus", "udp_multicast"])
     assert result.exit_code == 2
     assert "would drop them" in result.output and "vcan0" in result.output
+
+
+def test_run_with_bitrate_and_faults_reports_the_buses_and_the_fault_events(
+    tmp_path: Path,
+) -> None:
+    """A dead driver stops the run (exit 1) with the event named; the buses' loads are shown."""
+    faults = tmp_path / "faults.yaml"
+    faults.write_text(
+        "seed: 2\nbuses: {can1: {drop_rate: 0.05}}\ndrivers: [{joint: left_hip, dead_at_s: 1.0}]\n"
+    )
+    args = ["run", "--duration", "2", "--bitrate", "1000000", "--faults", str(faults)]
+    result = CliRunner().invoke(cli, args)
+    assert result.exit_code == 1, result.output
+    for row in (
+        "STOPPED at 1.02",
+        "left_hip: no reply for",
+        "bus can0                1 Mbit/s, load",
+        "bus can1",
+        "faults seen",
+        "event                   1.000 s  left_hip: driver dead",
+    ):
+        assert row in result.output, row
+
+
+def test_run_rejects_bus_faults_without_a_timed_bus_and_bad_fault_yaml() -> None:
+    result = CliRunner().invoke(cli, ["run", "--faults", '{buses: {"*": {drop_rate: 0.1}}}'])
+    assert result.exit_code != 0
+    assert "need a timed bus" in str(result.exception) + result.output
+    result = CliRunner().invoke(cli, ["run", "--bitrate", "1000000", "--faults", "{drop: [1"])
+    assert result.exit_code == 2 and "not a file, nor YAML" in result.output
+    result = CliRunner().invoke(cli, ["run", "--bitrate", "1000000", "--faults", "{drop_rate: 2}"])
+    assert result.exit_code != 0
+    assert "drop_rate" in str(result.exception) + result.output
