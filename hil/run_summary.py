@@ -150,7 +150,12 @@ def _bus_rows(result: HilResult) -> list[tuple[str, str]]:
                     "  lost",
                     f"dropped {load.dropped}, error frames {load.error_frames}, bus-off "
                     f"{load.lost_bus_off}, tx queue full {load.tx_overflow}, "
-                    f"still queued {load.undelivered}",
+                    f"still queued {load.undelivered}"
+                    + (
+                        f", transport errors {load.transport_errors}"
+                        if load.transport_errors
+                        else ""
+                    ),
                 )
             )
         link = controller.link

@@ -212,3 +212,36 @@ def test_python_can_logger_opens_the_timed_bus_over_udp_multicast(tmp_path) -> N
         logger.terminate()
         logger.wait(10)
     assert "Connected to TimedBus: timed 250000 bit/s over udp_multicast" in out.read_text()
+
+
+def test_a_failing_wrapped_bus_is_counted_and_the_timed_bus_goes_on() -> None:
+    """Wall clock: a send on the wrapped bus that fails (ENOBUFS, say) is counted; the local
+    nodes still hear the frame and later frames still go out."""
+    a = can.Bus(interface="timed", channel="failing", bitrate=1_000_000)
+    b = can.Bus(interface="timed", channel="failing", bitrate=1_000_000)
+    assert isinstance(a, TimedBus)
+    inner = a._shared.inner
+    assert inner is not None
+    real_send, calls = inner.send, []
+
+    def send_once_failing(message: can.Message, timeout: float | None = None) -> None:
+        calls.append(message)
+        if len(calls) == 1:
+            raise can.CanOperationError("No buffer space available", error_code=105)
+        real_send(message, timeout)
+
+    inner.send = send_once_failing  # type: ignore[method-assign]
+    try:
+        a.send(_msg(1, b"\x01"))
+        a.send(_msg(2, b"\x02"))
+        heard = [b.recv(1.0), b.recv(1.0)]
+        assert [m.arbitration_id for m in heard if m is not None] == [1, 2]
+        deadline = time.monotonic() + 2
+        while len(calls) < 2 and time.monotonic() < deadline:
+            time.sleep(0.01)
+        load = a.load()
+        assert load.transport_errors == 1 and len(calls) == 2
+        assert "No buffer space" in a.stats.last_transport_error
+    finally:
+        a.shutdown()
+        b.shutdown()

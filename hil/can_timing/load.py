@@ -28,6 +28,7 @@ class BusLoad:
     tx_overflow: int
     undelivered: int
     """Frames still queued at the end (an overloaded bus's backlog)."""
+    transport_errors: int = 0
 
     @property
     def overloaded(self) -> bool:
@@ -54,4 +55,5 @@ def bus_load(stats: BusStats, bitrate: int, pending: int) -> BusLoad:
         lost_bus_off=stats.lost_bus_off,
         tx_overflow=stats.tx_overflow,
         undelivered=pending,
+        transport_errors=stats.transport_errors,
     )

@@ -80,6 +80,10 @@ class BusStats:
     lost_bus_off: int = 0
     tx_overflow: int = 0
     """Frames refused because the sender's transmit queue was full."""
+    transport_errors: int = 0
+    """Wall clock: sends (the frame reached this process's nodes, not the others') and
+    receives on the wrapped bus that failed; `last_transport_error` says why."""
+    last_transport_error: str = ""
     max_queue: int = 0
     latency_s: list[float] = field(default_factory=list)
     """Per delivered frame: queued → last bit received."""

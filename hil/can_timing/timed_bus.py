@@ -72,7 +72,11 @@ class _SharedMedium:
 
     def _forward(self, message: can.Message) -> None:
         assert self.inner is not None
-        self.inner.send(copy_message(message, channel=self.tag))
+        try:
+            self.inner.send(copy_message(message, channel=self.tag))
+        except can.CanError as exc:  # the scheduler thread must go on
+            self.medium.stats.transport_errors += 1
+            self.medium.stats.last_transport_error = str(exc)
 
     def _schedule(self) -> None:
         """Wall clock: settle the bus at each of its events."""
@@ -90,10 +94,14 @@ class _SharedMedium:
         while self._running:
             try:
                 message = self.inner.recv(IDLE_WAIT_S)
-            except can.CanError:
+            except can.CanError as exc:  # counted; the listener must go on
                 if not self._running:
                     return
-                raise
+                with self.medium.lock:
+                    self.medium.stats.transport_errors += 1
+                    self.medium.stats.last_transport_error = str(exc)
+                time.sleep(IDLE_WAIT_S)
+                continue
             if message is None or message.channel == self.tag:
                 continue
             with self.medium.lock:
