@@ -11,7 +11,8 @@ from hil.bus import BusConfig, BusTiming
 from hil.can_timing.faults import Faults
 from hil.direct import run_direct
 from hil.experiment import Experiment, load_experiment
-from hil.run_summary import comparison_rows, format_table, summary_rows
+from hil.plots.bus import plot_buses
+from hil.run_summary import comparison_rows, format_table, outcome, summary_rows
 from hil.session import HilSession
 from motor_models.config_io import load_model, validate
 
@@ -62,6 +63,11 @@ from motor_models.config_io import load_model, validate
     "'{seed: 1, buses: {\"*\": {drop_rate: 0.01}}}'. Bus faults need a timed bus (--bitrate).",
 )
 @click.option(
+    "--bus-plot",
+    type=click.Path(dir_okay=False, path_type=Path),
+    help="With a timed bus: plot each bus's load over time and its frames' latency (PNG).",
+)
+@click.option(
     "--compare", is_flag=True, help="Also run the direct loop on the same scenario and compare."
 )
 def run(
@@ -76,6 +82,7 @@ def run(
     record: Path | None,
     bitrate: int | None,
     faults_spec: str | None,
+    bus_plot: Path | None,
     compare: bool,
 ) -> None:
     """Run a HIL experiment: the rig (MuJoCo plant, emulated motor drivers, IMU and contact
@@ -86,6 +93,8 @@ def run(
     walk = {"controller": controller, "duration_s": duration_s, "speed_m_s": speed_m_s}
     experiment = _with_options(experiment, bus, channels, mode, walk)
     experiment = _with_bus_physics(experiment, bitrate, faults_spec)
+    if bus_plot is not None and experiment.bus.timing is None:
+        raise click.BadParameter("needs a timed bus: give --bitrate", param_hint="--bus-plot")
     session = HilSession(experiment, can_log=str(can_log) if can_log else None, record=record)
     click.echo(
         f"bus: {session.bus.kind} ({', '.join(session.bus.channels.values())}), "
@@ -106,6 +115,16 @@ def run(
     click.echo(format_table(summary_rows(result)))
     if can_log and result.controller is not None:
         click.echo(f"wrote {can_log}")
+    if bus_plot is not None and result.controller is not None and result.controller.buses:
+        events = sorted([*(result.rig.events if result.rig else []), *result.controller.events])
+        title = f"hil run: {experiment.walk.controller.upper()}-QP, {outcome(result)}"
+        faults = experiment.faults
+        bus_off = {
+            name: [(w.start_s, w.duration_s) for w in faults.for_bus(name).bus_off]
+            for name in result.controller.buses
+        }
+        written = plot_buses(result.controller.buses, events, bus_off, title, bus_plot)
+        click.echo(f"wrote {written}")
     if result.recording is not None:
         r = result.recording
         click.echo(f"wrote {r.path}: {r.messages} telemetry messages, {r.lost} lost")

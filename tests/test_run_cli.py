@@ -59,6 +59,7 @@ def test_run_help_lists_the_options() -> None:
         "--compare",
         "--bitrate",
         "--faults",
+        "--bus-plot",
     ):
         assert option in result.output
 
@@ -79,9 +80,12 @@ def test_run_with_bitrate_and_faults_reports_the_buses_and_the_fault_events(
     faults.write_text(
         "seed: 2\nbuses: {can1: {drop_rate: 0.05}}\ndrivers: [{joint: left_hip, dead_at_s: 1.0}]\n"
     )
+    plot = tmp_path / "bus.png"
     args = ["run", "--duration", "2", "--bitrate", "1000000", "--faults", str(faults)]
-    result = CliRunner().invoke(cli, args)
+    result = CliRunner().invoke(cli, [*args, "--bus-plot", str(plot)])
     assert result.exit_code == 1, result.output
+    assert f"wrote {plot}" in result.output
+    assert plot.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and plot.stat().st_size > 20_000
     for row in (
         "STOPPED at 1.02",
         "left_hip: no reply for",
@@ -94,6 +98,8 @@ def test_run_with_bitrate_and_faults_reports_the_buses_and_the_fault_events(
 
 
 def test_run_rejects_bus_faults_without_a_timed_bus_and_bad_fault_yaml() -> None:
+    result = CliRunner().invoke(cli, ["run", "--bus-plot", "bus.png"])
+    assert result.exit_code == 2 and "needs a timed bus" in result.output
     result = CliRunner().invoke(cli, ["run", "--faults", '{buses: {"*": {drop_rate: 0.1}}}'])
     assert result.exit_code != 0
     assert "need a timed bus" in str(result.exception) + result.output

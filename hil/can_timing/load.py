@@ -6,6 +6,19 @@ import numpy as np
 
 from hil.can_timing.medium import BusStats
 
+WINDOW_S = 0.01
+"""The window of the load-over-time trace."""
+
+
+@dataclass(frozen=True)
+class BusTrace:
+    """The load over time, per `WINDOW_S` window, and each delivered frame's latency."""
+
+    window_start_s: np.ndarray
+    load: np.ndarray
+    """Bits ended in the window / (bitrate · window)."""
+    latency_s: np.ndarray
+
 
 @dataclass(frozen=True)
 class BusLoad:
@@ -28,6 +41,7 @@ class BusLoad:
     tx_overflow: int
     undelivered: int
     """Frames still queued at the end (an overloaded bus's backlog)."""
+    trace: BusTrace
     transport_errors: int = 0
 
     @property
@@ -55,5 +69,16 @@ def bus_load(stats: BusStats, bitrate: int, pending: int) -> BusLoad:
         lost_bus_off=stats.lost_bus_off,
         tx_overflow=stats.tx_overflow,
         undelivered=pending,
+        trace=_trace(stats, bitrate),
         transport_errors=stats.transport_errors,
     )
+
+
+def _trace(stats: BusStats, bitrate: int) -> BusTrace:
+    ends = np.asarray(stats.end_s)
+    if ends.size == 0:
+        return BusTrace(np.zeros(0), np.zeros(0), np.asarray(stats.latency_s))
+    first = stats.first_s if stats.first_s is not None else float(ends.min())
+    edges = np.arange(first, float(ends.max()) + WINDOW_S, WINDOW_S)
+    bits, _ = np.histogram(ends, bins=edges, weights=np.asarray(stats.frame_bits, dtype=float))
+    return BusTrace(edges[:-1], bits / (bitrate * WINDOW_S), np.asarray(stats.latency_s))

@@ -86,7 +86,11 @@ class BusStats:
     last_transport_error: str = ""
     max_queue: int = 0
     latency_s: list[float] = field(default_factory=list)
-    """Per delivered frame: queued → last bit received."""
+    """Per delivered frame of this process's nodes: queued → last bit received."""
+    end_s: list[float] = field(default_factory=list)
+    """Per frame carried to its end (heard or dropped, any process's): its last bit's time."""
+    frame_bits: list[int] = field(default_factory=list)
+    """Per frame carried to its end: its length (aligned with `end_s`)."""
     first_s: float | None = None
     last_s: float = 0.0
 
@@ -245,9 +249,7 @@ class Medium:
             return
         self._pending.remove(frame)
         frame.sender.queued -= 1
-        stats.frames += 1
-        stats.bits += frame.bits.total_bits
-        stats.last_s = max(stats.last_s, end_s)
+        self._count(frame.bits, end_s, busy=False)
         if self._hit(self.faults.drop_rate) or self._hit(frame.sender.faults.drop_rate):
             stats.dropped += 1
             return
@@ -256,14 +258,19 @@ class Medium:
         if self.forward is not None:
             self.forward(frame.message)
 
-    def _count(self, bits: FrameBits, now_s: float) -> None:
+    def _count(self, bits: FrameBits, end_s: float, busy: bool = True) -> None:
+        """One frame carried to its end; `busy`: its bus time is not counted yet (a frame from
+        another process, whose transmission this model did not start)."""
         stats = self.stats
         stats.frames += 1
         stats.bits += bits.total_bits
-        stats.busy_s += self.duration_s(bits)
-        stats.last_s = max(stats.last_s, now_s)
+        stats.end_s.append(end_s)
+        stats.frame_bits.append(bits.total_bits)
+        if busy:
+            stats.busy_s += self.duration_s(bits)
+        stats.last_s = max(stats.last_s, end_s)
         if stats.first_s is None:
-            stats.first_s = now_s
+            stats.first_s = end_s
 
     def _deliver(self, message: can.Message, sender: Endpoint | None, end_s: float) -> None:
         for endpoint in self.endpoints:
