@@ -14,6 +14,13 @@ Each step lasts T (single support only). With s = (t − t_step)/T:
   velocity until it touches.
 - Touchdown: the swing foot's contact switch closes after `touchdown_guard` of the step, or the
   step reaches `max_step_fraction` of T; the legs swap roles and the phase restarts.
+- The LIP's state is the torso's (the hip's) horizontal position and velocity relative to the
+  stance foot, not the whole-body COM's (`lip_point`). The five-link walker's legs carry 60% of
+  its mass, so its COM swings with the legs within a step: at 0.5 m/s the H-LIP target computed
+  from the COM went from −0.06 to +0.25 m and back to +0.10 m within one step, and the swing
+  foot, sent chasing it, landed 9 cm past its final target (its tracking was fine: the target
+  moved). The torso carries the LIP's point mass; on it the target holds still, and both
+  controllers walk 0-0.75 m/s and backward at their commanded speed.
 - Commanded speed follows the target with an acceleration limit (stepping in place at 0).
 - Speed correction: the five-link walker's legs carry 60% of its mass, so its step-to-step
   dynamics differ from the H-LIP's by far more than on Cassie, and the deadbeat law alone
@@ -24,6 +31,7 @@ Each step lasts T (single support only). With s = (t − t_step)/T:
 
 from collections.abc import Mapping
 from dataclasses import dataclass, field
+from typing import Literal
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
@@ -52,6 +60,8 @@ class GaitParams(BaseModel):
     step_to_step_poles: tuple[float, float] = (0.0, 0.0)
     speed_integral_gain: float = Field(0.5, ge=0.0, le=2.0)
     speed_correction_limit_m_s: float = Field(0.6, ge=0.0)
+    lip_point: Literal["torso", "com"] = "torso"
+    """Whose horizontal state the H-LIP law reads: the torso frame's or the whole-body COM's."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -149,10 +159,14 @@ class GaitPlanner:
         return self._desired(time_s, s, terms)
 
     def _com_relative(self, terms: ModelTerms) -> tuple[float, float]:
+        """The LIP state: `lip_point`'s horizontal position and velocity from the stance foot."""
         stance = terms.frames[self.feet[self.stance]]
-        p = float(terms.com_position[0] - stance.position[0])
-        v = float((terms.com_jacobian @ terms.v)[0])
-        return p, v
+        if self.params.lip_point == "torso":
+            torso = terms.frames[self.torso_frame]
+            position, velocity = torso.position, torso.linear_jacobian @ terms.v
+        else:
+            position, velocity = terms.com_position, terms.com_jacobian @ terms.v
+        return float(position[0] - stance.position[0]), float(velocity[0])
 
     def _switch(self, time_s: float, terms: ModelTerms, by_contact: bool) -> None:
         state = self.state

@@ -56,7 +56,7 @@ def test_swing_height_lifts_and_strikes_at_the_planned_end() -> None:
     assert peak == pytest.approx(params.swing_height_m, rel=0.05)
 
 
-def _check_walk(log: WalkLog, speed: float) -> None:
+def _check_walk(log: WalkLog, speed: float, rel: float = 0.05) -> None:
     assert log.fall_reason is None, f"fell at {log.fall_time_s} s: {log.fall_reason}"
     assert log.time_s[-1] == pytest.approx(log.config.duration_s - log.config.dt_s)
     assert log.torque_violation_nm() <= 1e-9  # the QP bound is the driver's envelope
@@ -66,7 +66,7 @@ def _check_walk(log: WalkLog, speed: float) -> None:
     if speed == 0.0:
         assert abs(log.mean_speed_m_s()) < 0.05
     else:
-        assert log.mean_speed_m_s() == pytest.approx(speed, rel=0.05)
+        assert log.mean_speed_m_s() == pytest.approx(speed, rel=rel)
 
 
 @pytest.mark.parametrize("controller", ["clf", "tsc"])
@@ -82,3 +82,14 @@ def test_walks_60_s_at_half_a_metre_per_second(controller: str) -> None:
 def test_steps_in_place(controller: str) -> None:
     config = WalkConfig(controller=controller, speed_m_s=0.0, duration_s=15.0)  # type: ignore[arg-type]
     _check_walk(run_direct(WIRING.description, WIRING, config), 0.0)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("speed", [0.75, -0.25])
+@pytest.mark.parametrize("controller", ["clf", "tsc"])
+def test_walks_20_s_fast_and_backward_at_the_commanded_speed(controller: str, speed: float) -> None:
+    """With the LIP state read from the torso (`lip_point`); from the whole-body COM both
+    controllers fell at 0.75 m/s and the TSC-QP backward (the step target swung with the legs).
+    Within 15% of the command: the CLF-QP walks backward at −0.215 m/s for −0.25 (seen here)."""
+    config = WalkConfig(controller=controller, speed_m_s=speed, duration_s=20.0)  # type: ignore[arg-type]
+    _check_walk(run_direct(WIRING.description, WIRING, config), speed, rel=0.15)
