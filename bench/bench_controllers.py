@@ -1,16 +1,20 @@
 """CLF-QP and TSC-QP on the walker: build, solve and whole-tick times per QP backend, side by
 side in one run, plus each backend's accuracy against DAQP's exact active-set solution.
 
-The states are a generated 2 s sequence at 1 kHz: the walker on its left foot, joints swinging
-(±0.15 rad at 1.5 Hz), stance foot at rest, tracking walking outputs (COM height, torso pitch,
-swing foot relative to stance foot).
+The QPs are those of a real walking run: the direct loop walks the walker (TSC-QP, 0.5 m/s) and
+every walking tick's state, desired outputs and stance are recorded (2 s after the release);
+each controller and backend then solves that sequence, left- and right-stance domains alike.
 
 Run: ./dev.sh bench   (or .venv/bin/python -m bench.bench_controllers)
 """
 
 import gc
 import time
+from collections.abc import Iterator, Mapping, Sequence
+from contextlib import contextmanager
+from dataclasses import dataclass
 from pathlib import Path
+from unittest import mock
 
 import numpy as np
 
@@ -19,68 +23,97 @@ from controller.clf_qp import ClfQp
 from controller.outputs import ComHeight, FramePitch, RelativePosition
 from controller.qp import available_backends, make_backend
 from controller.robot_description import load_robot_description
-from controller.robot_model import RobotModel
-from controller.trajectories import Desired, constant
+from controller.robot_model import ModelTerms, RobotModel
+from controller.task import OutputQpController
+from controller.trajectories import Desired
 from controller.tsc_qp import TscQp
+from controller.walking import WALKING_DEFAULTS
+from hil.direct import run_direct
+from hil.walk_run import WalkConfig
+from hil.wiring import load_wiring
 from motor_models.catalog import default_catalog
 from motor_models.envelope import TorqueEnvelope
 
-DESCRIPTION = load_robot_description(Path(__file__).parents[1] / "configs/robots/rabbit.yaml")
+ROOT = Path(__file__).parents[1]
+DESCRIPTION = load_robot_description(ROOT / "configs/robots/rabbit.yaml")
 N_TICKS = 2000
+SETTLE_S = 2.0
+"""Walking time skipped before recording (release, speed ramp)."""
 
 
-def state_sequence(robot: RobotModel) -> list[tuple[np.ndarray, np.ndarray]]:
-    nominal = np.array([0.25, -0.5, -0.35, 0.6])
-    states = []
-    for k in range(N_TICKS):
-        t = k * 1e-3
-        phase = 2 * np.pi * 1.5 * t + np.arange(4)
-        joints = nominal + 0.15 * np.sin(phase)
-        joint_rates = 0.15 * 2 * np.pi * 1.5 * np.cos(phase)
-        q = np.concatenate([[0.0, 0.0, 0.05 * np.sin(phase[0])], joints])
-        q[:2] -= robot.compute(q, np.zeros(robot.nv)).frames["left_foot"].position[[0, 2]]
-        v = np.concatenate([[0.0, 0.0, 0.05 * 2 * np.pi * 1.5 * np.cos(phase[0])], joint_rates])
-        jac = robot.compute(q, v).frames["left_foot"].linear_jacobian[[0, 2]]
-        v[:2] -= np.linalg.solve(jac[:, :2], jac @ v)  # base velocity that keeps the foot still
-        states.append((q, v))
-    return states
+@dataclass(frozen=True)
+class QpInput:
+    """One walking tick's QP input: the state, the desired outputs, the stance foot."""
+
+    q: np.ndarray
+    v: np.ndarray
+    desired: dict[str, Desired]
+    stance_foot: str
 
 
-def desired(k: int) -> dict[str, Desired]:
-    s = k / N_TICKS
-    return {
-        "com_height": constant([0.70]),
-        "torso_pitch": constant([0.05]),
-        "swing_foot": Desired(np.array([-0.2 + 0.4 * s, 0.05]), np.array([0.2, 0.0]), np.zeros(2)),
-    }
+@contextmanager
+def _recording(into: list[QpInput]) -> Iterator[None]:
+    """Every OutputQpController.compute call's inputs appended to `into` (the real compute runs)."""
+    compute = OutputQpController.compute
+
+    def record(
+        self: OutputQpController,
+        terms: ModelTerms,
+        desired: Mapping[str, Desired],
+        contacts: Sequence[str],
+    ) -> object:
+        into.append(QpInput(terms.q.copy(), terms.v.copy(), dict(desired), contacts[0]))
+        return compute(self, terms, desired, contacts)
+
+    with mock.patch.object(OutputQpController, "compute", record):
+        yield
 
 
-def make_controller(kind: str, robot: RobotModel, backend: str) -> ClfQp | TscQp:
+def recorded_walk() -> list[QpInput]:
+    """N_TICKS walking ticks of a direct-loop run, after SETTLE_S of walking."""
+    wiring = load_wiring(ROOT / "configs/robots/rabbit_wiring.yaml")
+    config = WalkConfig(controller="tsc", speed_m_s=0.5)
+    config = config.model_copy(
+        update={"duration_s": config.hold_s + SETTLE_S + (N_TICKS + 1) * config.dt_s}
+    )
+    inputs: list[QpInput] = []
+    with _recording(inputs):
+        log = run_direct(wiring.description, wiring, config)
+    if log.fall_reason:
+        raise RuntimeError(f"the recording walk fell: {log.fall_reason}")
+    return inputs[-N_TICKS:]
+
+
+def make_controller(
+    kind: str, robot: RobotModel, backend: str, stance: str, swing: str
+) -> ClfQp | TscQp:
+    """The walking controller's QP for one stance domain (its gains, as `walking.py` has them)."""
     envelope = TorqueEnvelope([default_catalog()["RABBIT-HD50"].envelope] * robot.nu)
     outputs = [
         ComHeight(),
         FramePitch("imu"),
-        RelativePosition("right_foot", "left_foot", "xz", name="swing_foot"),
+        RelativePosition(swing, stance, "xz", name="swing_foot"),
     ]
     if kind == "CLF-QP":
-        return ClfQp(robot, [], outputs, envelope, epsilon=0.1, backend=backend)
-    return TscQp(robot, [], outputs, envelope, backend=backend)
+        return ClfQp(robot, [], outputs, envelope, backend=backend, **WALKING_DEFAULTS["clf"])
+    return TscQp(robot, [], outputs, envelope, backend=backend, **WALKING_DEFAULTS["tsc"])
 
 
-def run(
-    kind: str, backend: str, states: list[tuple[np.ndarray, np.ndarray]]
-) -> dict[str, np.ndarray]:
+def run(kind: str, backend: str, inputs: list[QpInput]) -> dict[str, np.ndarray]:
     robot = RobotModel(DESCRIPTION)
-    controller = make_controller(kind, robot, backend)
+    controllers = {
+        foot: make_controller(kind, robot, backend, foot, other)
+        for foot, other in (("left_foot", "right_foot"), ("right_foot", "left_foot"))
+    }
     reference = make_backend("daqp")
     model_us, build_us, solve_us, tick_us, error, failed = [], [], [], [], [], []
     gc.disable()
     try:
-        for k, (q, v) in enumerate(states):
+        for tick in inputs:
             start = time.perf_counter()
-            terms = robot.compute(q, v)
+            terms = robot.compute(tick.q, tick.v)
             after_model = time.perf_counter()
-            result = controller.compute(terms, desired(k), ["left_foot"])
+            result = controllers[tick.stance_foot].compute(terms, tick.desired, [tick.stance_foot])
             end = time.perf_counter()
             model_us.append((after_model - start) * 1e6)
             build_us.append(result.diagnostics.build_time_s * 1e6)
@@ -103,10 +136,12 @@ def run(
 
 
 def main() -> None:
-    robot = RobotModel(DESCRIPTION)
-    states = state_sequence(robot)
+    inputs = recorded_walk()
     backends = available_backends()
-    print(f"\nCLF-QP / TSC-QP on the five-link walker, {N_TICKS} ticks, per backend")
+    print(
+        f"\nCLF-QP / TSC-QP on the five-link walker, {N_TICKS} ticks recorded from a walk "
+        "(TSC-QP, 0.5 m/s), per backend"
+    )
     print(machine_line())
     header = (
         f"{'ctrl':<8}{'backend':<9}{'model p50':>10}{'build p50':>10}{'solve p50':>10}"
@@ -117,7 +152,7 @@ def main() -> None:
     ticks: dict[tuple[str, str], np.ndarray] = {}
     for kind in ("CLF-QP", "TSC-QP"):
         for backend in backends:
-            r = run(kind, backend, states)
+            r = run(kind, backend, inputs)
             ticks[(kind, backend)] = r["tick"]
             print(
                 f"{kind:<8}{backend:<9}{np.median(r['model']):>10.1f}{np.median(r['build']):>10.1f}"
