@@ -28,6 +28,12 @@ def _us(values_s: np.ndarray) -> str:
     return f"{np.median(a):>8.0f}{np.percentile(a, 99):>8.0f}{a.max():>9.0f}"
 
 
+STALE_LIMIT_S = 10.0
+"""The controller's stale-reply watchdog, widened: this benchmark measures the loops' timing
+over the whole run, and this machine stalls for tens of ms (the machine floor), which the
+default 20 ms watchdog would end the run on."""
+
+
 def _run(
     kind: str,
     mode: str,
@@ -40,7 +46,8 @@ def _run(
     hold_s = duration_s + 1.0 if held else WalkConfig().hold_s
     walk = WalkConfig(duration_s=duration_s, dt_s=dt_s, hold_s=hold_s)
     bus = {"kind": kind, "timing": None if bitrate is None else {"bitrate": bitrate}}
-    return HilSession(Experiment(mode=mode, bus=bus, walk=walk)).run()
+    experiment = Experiment(mode=mode, bus=bus, walk=walk, stale_limit_s=STALE_LIMIT_S)
+    return HilSession(experiment).run()
 
 
 def lockstep_table(duration_s: float) -> None:
