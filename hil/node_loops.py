@@ -41,6 +41,10 @@ SPIN_S = 0.0002
 """The last part of a wait is spun, not slept: Linux oversleeps by 50-100 µs."""
 CLOSING_WAIT_S = 0.5
 """How long the rig listens for the controller's closing (exit motor mode) frames."""
+RIG_MAX_LAG_S = 0.01
+"""Real time: how far the rig may fall behind its schedule before its plant's time slips (the
+skipped steps are counted). Catching up step by step from a long stall would go on for seconds
+on a machine where a step and its frames take most of a period (seen here)."""
 STOP_GRACE_S = 0.1
 """After a joint has failed, how long stop commands go on before the run ends."""
 ENABLE_RETRY_TICKS = 10
@@ -294,6 +298,10 @@ class RigSide:
                     break
             began = time.perf_counter()
             self.stats.lateness_s.append(began - tick_deadline)
+            if began - tick_deadline > RIG_MAX_LAG_S:  # a stall: the plant's time slips instead
+                behind = int((began - tick_deadline) / dt)
+                start += behind * dt
+                self.stats.skipped_ticks += behind
             applied = time.time()
             self.latency_s.extend(applied - t for t in pending)
             pending.clear()

@@ -116,6 +116,9 @@ def summary_rows(result: HilResult) -> list[tuple[str, str]]:
         if experiment.mode == "realtime":
             rows.append(("latency cmd→torque", _percentiles_us(rig.latency_s)))
             rows.append(("rig step lateness", _percentiles_us(rig.stats.lateness_s)))
+            rows.append(
+                ("rig steps skipped", f"{rig.stats.skipped_ticks} (its plant's time slipped)")
+            )
     rows += _bus_rows(result)
     for role, report in (("controller", controller), ("rig", rig)):
         if report is not None and report.stats.telemetry_s:
