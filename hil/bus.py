@@ -23,7 +23,7 @@ from pydantic import BaseModel, ConfigDict, Field
 
 from hil.can_timing.clock import Clock
 from hil.can_timing.faults import Faults
-from hil.can_timing.medium import copy_message as to_message
+from hil.can_timing.medium import to_message
 from hil.can_timing.timed_bus import DEFAULT_TX_QUEUE_FRAMES, TimedBus
 from hil.errors import BusError
 from motor_models.frames import CanFrame

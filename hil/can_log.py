@@ -12,7 +12,7 @@ from pathlib import Path
 
 import can
 
-from hil.can_timing.medium import copy_message as to_message
+from hil.can_timing.medium import to_message
 from hil.errors import HilError
 
 

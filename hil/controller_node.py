@@ -9,6 +9,7 @@ torque command per motor. Nothing here reads the simulator.
 """
 
 import time
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -16,7 +17,7 @@ from numpy.typing import NDArray
 
 from controller.estimation import LegOdometry
 from hil.link_health import DEFAULT_STALE_LIMIT_S, LinkHealth
-from hil.motor_client import make_client
+from hil.motor_client import MotorClient, make_client
 from hil.sensor_frames import (
     SENSOR_FRAME_IDS,
     ContactSample,
@@ -94,16 +95,15 @@ class ControllerNode:
 
     # --- frames ------------------------------------------------------------------------------
     def enable_frames(self) -> Outgoing:
-        return [(c.joint.bus, f) for c in self.clients for f in c.enable_frames()]
+        return _outgoing(self.clients, lambda c: c.enable_frames())
 
     def disable_frames(self) -> Outgoing:
-        return [(c.joint.bus, f) for c in self.clients for f in c.disable_frames()]
+        return _outgoing(self.clients, lambda c: c.disable_frames())
 
     def enable_unheard_frames(self) -> Outgoing:
         """Enter motor mode again on the motors not heard from yet (a lost first frame)."""
-        return [
-            (c.joint.bus, f) for c in self.clients if c.state is None for f in c.enable_frames()
-        ]
+        unheard = [c for c in self.clients if c.state is None]
+        return _outgoing(unheard, lambda c: c.enable_frames())
 
     def receive(self, bus: str, frame: FrameLike) -> None:
         """Route one received frame to its motor client or sensor decoder; never raises on bad
@@ -202,10 +202,10 @@ class ControllerNode:
             s.torque_nm if s is not None and fresh else float("nan")
             for s, fresh in zip(states, answered, strict=True)
         ]
-        outgoing: Outgoing = []
-        for i in self.health.not_driving(self._last_tau, reported):
-            self.health.reenabled(time_s, clients[i].joint.joint)
-            outgoing += [(clients[i].joint.bus, f) for f in clients[i].enable_frames()]
+        again = [clients[i] for i in self.health.not_driving(self._last_tau, reported)]
+        for client in again:
+            self.health.reenabled(time_s, client.joint.joint)
+        outgoing = _outgoing(again, lambda c: c.enable_frames())
         self._last_tau = tau
         outgoing += [
             (c.joint.bus, frame)
@@ -213,3 +213,10 @@ class ControllerNode:
             for frame in c.torque_frames(float(t))
         ]
         return outgoing
+
+
+def _outgoing(
+    clients: Sequence[MotorClient], frames_of: Callable[[MotorClient], list[CanFrame]]
+) -> Outgoing:
+    """Each client's frames (`frames_of(client)`), on its bus, in order."""
+    return [(c.joint.bus, f) for c in clients for f in frames_of(c)]

@@ -48,41 +48,44 @@ class LinkHealth:
     failure: str | None = None
     failure_s: float | None = None
     events: list[tuple[float, str]] = field(default_factory=list)
-    _heard_s: list[float | None] = field(default_factory=list)
+    _heard_s: dict[tuple[str, str], float] = field(default_factory=dict)
+    """Per ("motor", joint) and ("sensor", name): the tick it was last heard at."""
     _owed_since_s: list[float | None] = field(default_factory=list)
     """Per motor: when the oldest command still without a reply was sent."""
-    _sensor_heard_s: dict[str, float | None] = field(default_factory=dict)
     _not_driving: list[int] = field(default_factory=list)
 
     def __post_init__(self) -> None:
-        self._heard_s = [None] * len(self.joints)
         self._owed_since_s = [None] * len(self.joints)
         self._not_driving = [0] * len(self.joints)
+
+    def _age_s(self, key: tuple[str, str], fresh: bool, time_s: float) -> tuple[float, bool]:
+        """Age of `key`'s measurement at this tick, and whether it missed the tick (a first
+        measurement counts as fresh)."""
+        heard = self._heard_s.get(key)
+        if fresh or heard is None:
+            self._heard_s[key] = time_s
+            return 0.0, False
+        return time_s - heard, True
 
     def ages_s(
         self, time_s: float, answered: list[bool], sensors_fresh: dict[str, bool]
     ) -> FloatArray:
         """Each motor's measurement age at this tick, before this tick's commands go out;
         declares a failure past the limit."""
-        owed = []
-        for i, fresh in enumerate(answered):
-            if fresh or self._heard_s[i] is None:
-                self._heard_s[i] = time_s
-                self._owed_since_s[i] = None
-            else:
+        ages, owed = np.empty(len(self.joints)), []
+        for i, (joint, fresh) in enumerate(zip(self.joints, answered, strict=True)):
+            ages[i], missed = self._age_s(("motor", joint), fresh, time_s)
+            if missed:
                 self.counters.missed_replies += 1
+            else:
+                self._owed_since_s[i] = None
             since = self._owed_since_s[i]
             owed.append(0.0 if since is None else time_s - since)
             self._owed_since_s[i] = time_s if since is None else since
-        ages = np.array([time_s - (h if h is not None else time_s) for h in self._heard_s])
         sensor_ages = {}
         for name, fresh in sensors_fresh.items():
-            if fresh or self._sensor_heard_s.get(name) is None:
-                self._sensor_heard_s[name] = time_s
-            else:
-                self.counters.missed_sensor_samples += 1
-            heard = self._sensor_heard_s[name]
-            sensor_ages[name] = time_s - (heard if heard is not None else time_s)
+            sensor_ages[name], missed = self._age_s(("sensor", name), fresh, time_s)
+            self.counters.missed_sensor_samples += missed
         self.armed = self.armed or (all(answered) and all(sensors_fresh.values()))
         limit = self.stale_limit_s if self.armed else max(self.stale_limit_s, STARTUP_LIMIT_S)
         stale = [(a, f"{j}: no reply") for a, j in zip(owed, self.joints, strict=True) if a > limit]

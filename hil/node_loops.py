@@ -41,6 +41,8 @@ SPIN_S = 0.0002
 """The last part of a wait is spun, not slept: Linux oversleeps by 50-100 µs."""
 CLOSING_WAIT_S = 0.5
 """How long the rig listens for the controller's closing (exit motor mode) frames."""
+SIMULATED_CLOSING_S = 0.05
+"""Simulated bus: how long the rig steps on after the stop frames (they cross, are answered)."""
 RIG_MAX_LAG_S = 0.01
 """Real time: how far the rig may fall behind its schedule before its plant's time slips (the
 skipped steps are counted). Catching up step by step from a long stall would go on for seconds
@@ -549,7 +551,7 @@ def simulated_lockstep(
     finally:
 
         def closing() -> float:  # the stop frames cross the bus, the drivers answer
-            for _ in range(round(CLOSING_WAIT_S / 10 / dt)):
+            for _ in range(round(SIMULATED_CLOSING_S / dt)):
                 rig.simulated_tick(clock)
             return clock.now_s()
 

@@ -116,14 +116,13 @@ def run(
     if can_log and result.controller is not None:
         click.echo(f"wrote {can_log}")
     if bus_plot is not None and result.controller is not None and result.controller.buses:
-        events = sorted([*(result.rig.events if result.rig else []), *result.controller.events])
         title = f"hil run: {experiment.walk.controller.upper()}-QP, {outcome(result)}"
         faults = experiment.faults
         bus_off = {
             name: [(w.start_s, w.duration_s) for w in faults.for_bus(name).bus_off]
             for name in result.controller.buses
         }
-        written = plot_buses(result.controller.buses, events, bus_off, title, bus_plot)
+        written = plot_buses(result.controller.buses, result.events, bus_off, title, bus_plot)
         click.echo(f"wrote {written}")
     if result.recording is not None:
         r = result.recording

@@ -129,7 +129,7 @@ def summary_rows(result: HilResult) -> list[tuple[str, str]]:
 
 def _bus_rows(result: HilResult) -> list[tuple[str, str]]:
     """Per timed bus: load, latency, losses; then the faults seen and the events."""
-    controller, rig = result.controller, result.rig
+    controller = result.controller
     rows = []
     if controller is not None:
         for name, load in controller.buses.items():
@@ -171,8 +171,7 @@ def _bus_rows(result: HilResult) -> list[tuple[str, str]]:
                     f"{link['max_age_s'] * 1e3:.0f} ms, drivers re-enabled {link['reenabled']:.0f}",
                 )
             )
-    events = sorted([*(rig.events if rig else []), *(controller.events if controller else [])])
-    rows += [("event", f"{t:.3f} s  {text}") for t, text in events]
+    rows += [("event", f"{t:.3f} s  {text}") for t, text in result.events]
     return rows
 
 

@@ -69,6 +69,13 @@ class HilResult:
         return self.rig is not None and self.rig.fall_reason is not None
 
     @property
+    def events(self) -> list[tuple[float, str]]:
+        """The rig's fault events and the controller's, in time order."""
+        rig = self.rig.events if self.rig is not None else []
+        controller = self.controller.events if self.controller is not None else []
+        return sorted([*rig, *controller])
+
+    @property
     def stopped(self) -> bool:
         """The controller failed a joint and stopped the run (a controlled fall)."""
         return self.controller is not None and self.controller.failure is not None

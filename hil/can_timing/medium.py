@@ -27,7 +27,7 @@ ERROR_FRAME_BITS = 17
 bits sent before it."""
 
 
-def copy_message(frame: FrameLike, **fields: Any) -> can.Message:
+def to_message(frame: FrameLike, **fields: Any) -> can.Message:
     """A python-can message with a frame's id, flags, DLC and data (a `CanFrame` or a
     `can.Message`), and the given other fields."""
     return can.Message(
@@ -99,7 +99,6 @@ class BusStats:
 class Endpoint:
     """One node's connection to the bus."""
 
-    medium: "Medium"
     name: str
     faults: LinkFaults
     tx_queue_frames: int
@@ -111,7 +110,6 @@ class Endpoint:
 class Medium:
     def __init__(
         self,
-        name: str,
         bitrate: int,
         data_bitrate: int | None,
         faults: LinkFaults,
@@ -120,7 +118,6 @@ class Medium:
     ) -> None:
         """`forward`: called with each frame of this process's nodes when it has been sent
         (real time: out to the wrapped bus, for the nodes of other processes)."""
-        self.name = name
         self.bitrate = bitrate
         self.data_bitrate = data_bitrate
         self.faults = faults
@@ -138,7 +135,7 @@ class Medium:
     def attach(
         self, name: str, faults: LinkFaults, tx_queue_frames: int, receive_own: bool = False
     ) -> Endpoint:
-        endpoint = Endpoint(self, name, faults, tx_queue_frames, receive_own)
+        endpoint = Endpoint(name, faults, tx_queue_frames, receive_own)
         self.endpoints.append(endpoint)
         return endpoint
 
@@ -259,8 +256,8 @@ class Medium:
             self.forward(frame.message)
 
     def _count(self, bits: FrameBits, end_s: float, busy: bool = True) -> None:
-        """One frame carried to its end; `busy`: its bus time is not counted yet (a frame from
-        another process, whose transmission this model did not start)."""
+        """One frame carried to its end. `busy`: add its bus time too (a frame of another
+        process; this model's own transmissions count their bus time when they start)."""
         stats = self.stats
         stats.frames += 1
         stats.bits += bits.total_bits
@@ -276,7 +273,7 @@ class Medium:
         for endpoint in self.endpoints:
             if endpoint is sender and not endpoint.receive_own:
                 continue
-            copy = copy_message(
+            copy = to_message(
                 message, timestamp=end_s, channel=message.channel, is_rx=endpoint is not sender
             )
             endpoint.inbox.append(copy)

@@ -28,7 +28,7 @@ import numpy as np
 from hil.can_timing.clock import WALL_CLOCK, Clock, SimClock
 from hil.can_timing.faults import LinkFaults
 from hil.can_timing.load import BusLoad, bus_load
-from hil.can_timing.medium import BusStats, Endpoint, Medium, copy_message
+from hil.can_timing.medium import BusStats, Endpoint, Medium, to_message
 
 DEFAULT_TX_QUEUE_FRAMES = 64
 """Transmit queue per node; a send beyond it is dropped and counted (`tx_overflow`)."""
@@ -54,14 +54,11 @@ class _SharedMedium:
 
     def __init__(self, channel: str, settings: BusSettings, inner: dict[str, Any] | None) -> None:
         self.settings = settings
-        self.clock = settings.clock
         self.tag = f"timed:{os.getpid()}:{id(self)}"
         self.inner = None if inner is None else can.Bus(**inner)
         forward = None if self.inner is None else self._forward
         rng = np.random.default_rng(settings.seed)
-        self.medium = Medium(
-            channel, settings.bitrate, settings.data_bitrate, settings.faults, rng, forward
-        )
+        self.medium = Medium(settings.bitrate, settings.data_bitrate, settings.faults, rng, forward)
         self._running = True
         self._threads: list[threading.Thread] = []
         if self.inner is not None:
@@ -73,7 +70,7 @@ class _SharedMedium:
     def _forward(self, message: can.Message) -> None:
         assert self.inner is not None
         try:
-            self.inner.send(copy_message(message, channel=self.tag))
+            self.inner.send(to_message(message, channel=self.tag))
         except can.CanError as exc:  # the scheduler thread must go on
             self.medium.stats.transport_errors += 1
             self.medium.stats.last_transport_error = str(exc)
@@ -83,7 +80,7 @@ class _SharedMedium:
         medium = self.medium
         with medium.lock:
             while self._running:
-                now = self.clock.now_s()
+                now = self.settings.clock.now_s()
                 medium.advance(now)
                 event = medium.next_event_s()
                 medium.lock.wait(IDLE_WAIT_S if event is None else max(0.0, event - now))
@@ -105,7 +102,7 @@ class _SharedMedium:
             if message is None or message.channel == self.tag:
                 continue
             with self.medium.lock:
-                self.medium.foreign(message, self.clock.now_s())
+                self.medium.foreign(message, self.settings.clock.now_s())
 
     def close(self) -> None:
         self._running = False
@@ -184,10 +181,6 @@ class TimedBus(can.BusABC):
         self._simulated = isinstance(self._clock, SimClock)
         self.channel_info = f"timed {bitrate} bit/s over {inner_interface} {channel}"
         super().__init__(channel=channel, can_filters=can_filters)
-
-    @property
-    def medium(self) -> Medium:
-        return self._shared.medium
 
     @property
     def stats(self) -> BusStats:
