@@ -245,3 +245,22 @@ def test_a_failing_wrapped_bus_is_counted_and_the_timed_bus_goes_on() -> None:
     finally:
         a.shutdown()
         b.shutdown()
+
+
+def test_a_node_leaving_mid_frame_lets_its_frame_finish() -> None:
+    """A frame already on the wire when its sender shuts down still reaches the others (a
+    frame cannot be taken back mid-transmission); what it had only queued is gone."""
+    clock = SimClock()
+    a, b = _pair("leaving", clock, bitrate=500_000)
+    try:
+        a.send(_msg(1, bytes(8)))
+        a.send(_msg(2, bytes(8)))
+        clock.set(1e-4)
+        assert b.recv(0) is None  # id 1 is on the wire, id 2 waits behind it
+        a.shutdown()
+        clock.set(0.01)
+        heard = _drain(b)
+        assert [m.arbitration_id for m in heard] == [1]
+        assert heard[0].timestamp == pytest.approx(frame_bits(_msg(1, bytes(8))).total_bits / 5e5)
+    finally:
+        b.shutdown()

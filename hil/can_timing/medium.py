@@ -140,8 +140,11 @@ class Medium:
         return endpoint
 
     def detach(self, endpoint: Endpoint) -> None:
+        """The node leaves: what it has queued is dropped, a frame of its already on the wire
+        finishes (and reaches the others)."""
         self.endpoints.remove(endpoint)
-        self._pending = [q for q in self._pending if q.sender is not endpoint]
+        on_wire = self._in_flight[0] if self._in_flight is not None else None
+        self._pending = [q for q in self._pending if q.sender is not endpoint or q is on_wire]
 
     @property
     def pending(self) -> int:
@@ -240,9 +243,11 @@ class Medium:
 
     def _finish(self, frame: Queued, end_s: float, corrupted: bool) -> None:
         stats = self.stats
-        if corrupted:  # automatic retransmission: back into arbitration
+        if corrupted:  # automatic retransmission: back into arbitration, if its node is there
             stats.error_frames += 1
             frame.ready_s = end_s
+            if frame.sender not in self.endpoints:
+                self._pending.remove(frame)
             return
         self._pending.remove(frame)
         frame.sender.queued -= 1
