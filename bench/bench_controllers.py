@@ -18,7 +18,7 @@ from unittest import mock
 
 import numpy as np
 
-from bench.timing import machine_line
+from bench.timing import busy_wait_us, machine_line
 from controller.clf_qp import ClfQp
 from controller.outputs import ComHeight, FramePitch, RelativePosition
 from controller.qp import available_backends, make_backend
@@ -160,6 +160,12 @@ def main() -> None:
                 f"{np.median(r['tick']):>10.1f}{np.percentile(r['tick'], 99):>10.1f}"
                 f"{r['error'].max():>14.2e}{int(r['failed'].sum()):>8}"
             )
+    default = np.median(ticks[("TSC-QP", "daqp")])
+    floor = busy_wait_us(default, N_TICKS)
+    print(
+        f"\nmachine floor: a busy-wait of the TSC-QP/DAQP tick's median ({default:.0f} µs), "
+        f"{N_TICKS} times: p50 {np.median(floor):.1f}, p99 {np.percentile(floor, 99):.1f} µs"
+    )
     if "qpoases" in backends:
         print("\ntick median ratio to qpOASES (via casadi), same run:")
         for kind in ("CLF-QP", "TSC-QP"):

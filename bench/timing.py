@@ -25,6 +25,24 @@ def time_call_us(fn: Callable[[], object], repeats: int = 20000, warmup: int = 5
     return samples / 1000.0
 
 
+def busy_wait_us(duration_us: float, repeats: int = 2000) -> np.ndarray:
+    """Wall time in µs of a fixed busy-wait of `duration_us`, repeated: the tail this machine
+    adds to any workload of that length (preemption, interrupts), with no work to vary."""
+    samples = np.empty(repeats)
+    clock = time.perf_counter
+    gc.disable()
+    try:
+        for i in range(repeats):
+            start = clock()
+            end = start + duration_us * 1e-6
+            while clock() < end:
+                pass
+            samples[i] = clock() - start
+    finally:
+        gc.enable()
+    return samples * 1e6
+
+
 def machine_line() -> str:
     import os
 

@@ -40,6 +40,8 @@ class ClfQp(OutputQpController):
         self.clf = ResClf(self.n_rd1, self.n_rd2, epsilon, method=clf_method)
         self.relaxation_penalty = relaxation_penalty
         self.relaxed = relaxed
+        self._relaxation_weight = np.array([[2.0 * relaxation_penalty]])
+        self._delta_column = -np.ones((1, 1))  # A_CLF τ − δ ≤ b_CLF
         variables = {"tau": robot.nu, **({"delta": 1} if relaxed else {})}
         self.problem = QpProblem.empty(variables, {"clf": 1, "grf": self.grf_row_count})
 
@@ -50,9 +52,8 @@ class ClfQp(OutputQpController):
         b_clf = -self.clf.rate * clf.V - clf.LfV - clf.LgV @ task.drift
         self._add_output_cost(problem, "output_tracking", task, task.drift)
         if self.relaxed:
-            weight = np.array([[2.0 * self.relaxation_penalty]])
-            problem.add_cost("relaxation", "delta", weight, np.zeros(1))
-            problem.set_rows("clf", {"tau": a_clf, "delta": -np.ones((1, 1))}, upper=b_clf)
+            problem.add_cost("relaxation", "delta", self._relaxation_weight, 0.0)
+            problem.set_rows("clf", {"tau": a_clf, "delta": self._delta_column}, upper=b_clf)
         else:
             problem.set_rows("clf", {"tau": a_clf}, upper=b_clf)
         return clf.V

@@ -55,45 +55,40 @@ def friction_pyramid(axes: str, friction_coefficient: float) -> FloatArray:
     )
 
 
-def _spd_solve(matrix: FloatArray, rhs: FloatArray) -> FloatArray:
-    """X with matrix X = rhs for a symmetric positive-definite matrix (M, or Λ)."""
-    _, solution, info = lapack.dposv(matrix, rhs)
-    if info != 0:
-        raise HilError(
-            f"matrix not positive definite (LAPACK dposv info {info}): "
-            "singular mass matrix or redundant contacts"
-        )
-    result: FloatArray = solution
-    return result
-
-
 def constrained_dynamics(
     terms: ModelTerms, contacts: Sequence[str], axes: str = "xz"
 ) -> ConstrainedDynamics:
     """Ā, b̄, A_h, b_h for the given stance contacts (none: free dynamics, F empty).
 
-    One Cholesky solve (LAPACK dposv) of M against [B | h | J_hᵀ] and one of Λ: at nv = 7 a
-    direct LAPACK call costs ~1.5 µs where numpy.linalg.solve costs ~5 and scipy's wrappers tens.
+    The equations of motion and the contact constraint form one linear system in (q̈, F),
+
+        [M   −J_hᵀ] [q̈]   [B] τ + [   −h   ]
+        [J_h    0 ] [F] = [0]     [−J̇_h q̇],
+
+    solved at once (LAPACK dgesv) for both right-hand columns: its solution's rows are [Ā | b̄] and
+    [A_h | b_h], the closed forms above. At nv = 7 one direct LAPACK call costs a few µs where a
+    chain of numpy solves and products costs tens.
     """
-    nu = terms.actuation.shape[1]
+    nv, nu = terms.actuation.shape
     rows = _AXIS_ROWS[axes]
-    jac = (
-        np.vstack([terms.frames[c].linear_jacobian[rows] for c in contacts])
-        if contacts
-        else np.zeros((0, terms.mass_matrix.shape[0]))
-    )
-    solved = _spd_solve(terms.mass_matrix, np.column_stack([terms.actuation, terms.bias, jac.T]))
-    minv_b, minv_h, minv_jt = solved[:, :nu], solved[:, nu], solved[:, nu + 1 :]
-    if not contacts:
-        return ConstrainedDynamics(minv_b, -minv_h, np.zeros((0, nu)), np.zeros(0))
-    drift = np.concatenate([terms.frames[c].linear_drift[rows] for c in contacts])
-    lam_solved = _spd_solve(jac @ minv_jt, np.column_stack([jac @ minv_b, jac @ minv_h - drift]))
-    force_matrix, force_offset = -lam_solved[:, :nu], lam_solved[:, nu]
+    d = len(range(3)[rows])  # force components per contact
+    n = nv + d * len(contacts)
+    system, rhs = np.zeros((n, n)), np.zeros((n, nu + 1))
+    system[:nv, :nv] = terms.mass_matrix
+    rhs[:nv, :nu], rhs[:nv, nu] = terms.actuation, -terms.bias
+    for k, name in enumerate(contacts):
+        frame, at = terms.frames[name], slice(nv + d * k, nv + d * (k + 1))
+        system[at, :nv] = frame.linear_jacobian[rows]
+        rhs[at, nu] = -frame.linear_drift[rows]
+    system[:nv, nv:] = -system[nv:, :nv].T
+    _, _, solution, info = lapack.dgesv(system, rhs)
+    if info != 0:
+        raise HilError(
+            f"contact dynamics singular (LAPACK dgesv info {info}): "
+            "redundant contacts or a singular mass matrix"
+        )
     return ConstrainedDynamics(
-        minv_b + minv_jt @ force_matrix,
-        minv_jt @ force_offset - minv_h,
-        force_matrix,
-        force_offset,
+        solution[:nv, :nu], solution[:nv, nu], solution[nv:, :nu], solution[nv:, nu]
     )
 
 

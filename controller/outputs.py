@@ -7,6 +7,7 @@ J̇v drift term:
     relative degree 1:  y = J v (a velocity-level quantity),   ẏ = J v̇ + drift
 """
 
+import math
 from abc import ABC, abstractmethod
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -36,8 +37,14 @@ class Output(ABC):
     def evaluate(self, terms: ModelTerms) -> OutputValue: ...
 
 
-def _axes(axes: str) -> list[int]:
-    return [_AXES[a] for a in axes]
+def _axes(axes: str) -> slice | list[int]:
+    """Rows of a 3-vector for these axes: a slice where they are evenly spaced in x, y, z order
+    (every subset is: "xz" is rows 0:3:2), which indexes without a copy."""
+    rows = [_AXES[a] for a in axes]
+    step = rows[1] - rows[0] if len(rows) > 1 else 1
+    if step > 0 and rows == list(range(rows[0], rows[-1] + 1, step)):
+        return slice(rows[0], rows[-1] + 1, step)
+    return rows
 
 
 class ComHeight(Output):
@@ -81,8 +88,8 @@ class FramePitch(Output):
 
     def evaluate(self, terms: ModelTerms) -> OutputValue:
         f = terms.frames[self.frame]
-        pitch = np.arctan2(f.rotation[0, 2], f.rotation[2, 2])
-        return OutputValue(np.array([pitch]), f.angular_jacobian[1:2], f.angular_drift[1:2])
+        pitch = math.atan2(f.pose[0, 2], f.pose[2, 2])  # pose[:3, :3] is the rotation
+        return OutputValue(np.array([pitch]), f.jacobian[4:5], f.drift[4:5])  # ω_y rows
 
 
 class RelativePosition(Output):
@@ -93,15 +100,15 @@ class RelativePosition(Output):
     def __init__(self, point: str, reference: str, axes: str = "xz", name: str = "") -> None:
         self.point, self.reference = point, reference
         self._axes = _axes(axes)
-        self.dim = len(self._axes)
+        self.dim = len(axes)
         self.name = name or f"{point}_from_{reference}"
 
     def evaluate(self, terms: ModelTerms) -> OutputValue:
         a, b, ix = terms.frames[self.point], terms.frames[self.reference], self._axes
         return OutputValue(
-            (a.position - b.position)[ix],
-            (a.linear_jacobian - b.linear_jacobian)[ix],
-            (a.linear_drift - b.linear_drift)[ix],
+            a.pose[ix, 3] - b.pose[ix, 3],  # the linear rows of pose, jacobian and drift
+            a.jacobian[ix] - b.jacobian[ix],
+            a.drift[ix] - b.drift[ix],
         )
 
 
@@ -132,11 +139,12 @@ class StackedOutputs:
 
 
 def stack(outputs: Sequence[Output], terms: ModelTerms, nv: int) -> StackedOutputs:
+    """The outputs' values, Jacobians and drifts, one row block per output, in order."""
     if not outputs:
         return StackedOutputs(np.zeros(0), np.zeros((0, nv)), np.zeros(0))
     values = [o.evaluate(terms) for o in outputs]
     return StackedOutputs(
         np.concatenate([v.value for v in values]),
-        np.vstack([v.jacobian for v in values]),
+        np.concatenate([v.jacobian for v in values]),
         np.concatenate([v.drift for v in values]),
     )

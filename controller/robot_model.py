@@ -27,18 +27,44 @@ _WORLD_ALIGNED = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 
 @dataclass(frozen=True, slots=True)
 class FrameTerms:
-    position: FloatArray
-    """Position in world (3,)."""
-    rotation: FloatArray
-    """Orientation in world (3, 3)."""
-    linear_jacobian: FloatArray
-    """d(position)/dt = J v, (3, nv)."""
-    angular_jacobian: FloatArray
-    """World angular velocity = J v, (3, nv)."""
-    linear_drift: FloatArray
-    """J̇ v of the position (3,)."""
-    angular_drift: FloatArray
-    """J̇ v of the angular velocity (3,)."""
+    """One frame's kinematics, held as three fresh arrays; the named parts are views of them."""
+
+    pose: FloatArray
+    """World placement as a homogeneous transform (4, 4)."""
+    jacobian: FloatArray
+    """[linear; angular] velocity in world = J v, (6, nv)."""
+    drift: FloatArray
+    """[linear; angular] J̇ v (classical acceleration at v̇ = 0), (6,)."""
+
+    @property
+    def position(self) -> FloatArray:
+        """Position in world (3,)."""
+        return self.pose[:3, 3]
+
+    @property
+    def rotation(self) -> FloatArray:
+        """Orientation in world (3, 3)."""
+        return self.pose[:3, :3]
+
+    @property
+    def linear_jacobian(self) -> FloatArray:
+        """d(position)/dt = J v, (3, nv)."""
+        return self.jacobian[:3]
+
+    @property
+    def angular_jacobian(self) -> FloatArray:
+        """World angular velocity = J v, (3, nv)."""
+        return self.jacobian[3:]
+
+    @property
+    def linear_drift(self) -> FloatArray:
+        """J̇ v of the position (3,)."""
+        return self.drift[:3]
+
+    @property
+    def angular_drift(self) -> FloatArray:
+        """J̇ v of the angular velocity (3,)."""
+        return self.drift[3:]
 
 
 @dataclass(frozen=True, slots=True)
@@ -94,7 +120,9 @@ class RobotModel:
         self.frame_ids = {name: self._frame_id(name) for name in dict.fromkeys(tracked)}
         self.total_mass_kg = float(pin.computeTotalMass(self.model))
         self._zero_v = np.zeros(self.nv)
-        self._lower = np.tril_indices(self.nv, -1)
+        lower_row, lower_col = np.tril_indices(self.nv, -1)
+        self._lower_flat = lower_row * self.nv + lower_col
+        self._upper_flat = lower_col * self.nv + lower_row
 
     @property
     def nu(self) -> int:
@@ -120,13 +148,14 @@ class RobotModel:
         return np.asarray(pin.neutral(self.model), dtype=np.float64)
 
     def compute(self, q: FloatArray, v: FloatArray) -> ModelTerms:
-        """All per-tick terms at (q, v)."""
+        """All per-tick terms at (q, v). Every array is fresh (Pinocchio's data is reused by the
+        next call); reading Pinocchio through few calls keeps this near 10 µs for the walker."""
         model, data = self.model, self.data
         pin.computeAllTerms(model, data, q, v)
-        pin.centerOfMass(model, data, q, v, self._zero_v)  # 2nd-order kinematics with v̇ = 0
-        pin.updateFramePlacements(model, data)
+        com = pin.centerOfMass(model, data, q, v, self._zero_v)  # 2nd order, v̇ = 0: acom = J̇v
         mass_matrix = data.M.copy()  # Pinocchio fills the upper triangle only
-        mass_matrix[self._lower] = mass_matrix.T[self._lower]
+        flat = mass_matrix.reshape(-1)
+        flat[self._lower_flat] = flat[self._upper_flat]
         frames = {name: self._frame_terms(fid) for name, fid in self.frame_ids.items()}
         return ModelTerms(
             q=q.copy(),
@@ -135,21 +164,16 @@ class RobotModel:
             bias=data.nle.copy(),
             actuation=self.actuation,
             frames=frames,
-            com_position=data.com[0].copy(),
+            com_position=com.copy(),
             com_jacobian=data.Jcom.copy(),
             com_drift=data.acom[0].copy(),
         )
 
     def _frame_terms(self, frame_id: int) -> FrameTerms:
         model, data = self.model, self.data
-        jacobian = pin.getFrameJacobian(model, data, frame_id, _WORLD_ALIGNED)
-        drift = pin.getFrameClassicalAcceleration(model, data, frame_id, _WORLD_ALIGNED)
-        placement = data.oMf[frame_id]
+        acceleration = pin.getFrameClassicalAcceleration(model, data, frame_id, _WORLD_ALIGNED)
         return FrameTerms(
-            position=placement.translation.copy(),  # views into data.oMf otherwise
-            rotation=placement.rotation.copy(),
-            linear_jacobian=jacobian[:3],  # getFrameJacobian returns a new array
-            angular_jacobian=jacobian[3:],
-            linear_drift=drift.linear.copy(),
-            angular_drift=drift.angular.copy(),
+            pose=pin.updateFramePlacement(model, data, frame_id).homogeneous,  # a new array
+            jacobian=pin.getFrameJacobian(model, data, frame_id, _WORLD_ALIGNED),  # likewise
+            drift=acceleration.vector.copy(),  # a view into `acceleration` otherwise
         )

@@ -18,6 +18,7 @@ from numpy.typing import NDArray
 from controller.contact import ConstrainedDynamics, constrained_dynamics, friction_pyramid, grf_rows
 from controller.outputs import Output, stack
 from controller.qp import QpBackend, QpProblem, QpResult, make_backend
+from controller.qp.problem import INFINITY
 from controller.robot_model import ModelTerms, RobotModel
 from controller.trajectories import Desired
 from motor_models.envelope import TorqueEnvelope
@@ -134,6 +135,9 @@ class OutputQpController:
                 raise ConfigError(f"output {output.name} is not relative degree 2")
         self.robot = robot
         self.rd1, self.rd2 = list(rd1_outputs), list(rd2_outputs)
+        self.outputs = self.rd1 + self.rd2
+        if not self.outputs:
+            raise ConfigError("a controller needs at least one output")
         self.envelope = envelope
         self.contact_axes = contact_axes
         self.friction_coefficient = friction_coefficient
@@ -182,31 +186,22 @@ class OutputQpController:
     def task_terms(
         self, terms: ModelTerms, desired: Mapping[str, Desired], contacts: Sequence[str]
     ) -> TaskTerms:
-        nv = self.robot.nv
+        """All outputs stacked once (RD1 rows, then RD2), so that A and L_f are one product
+        each: A = J Ā, L_f = J b̄ + J̇v − [ẏ1ᵈ; ÿ2ᵈ]."""
+        n1 = self.n_rd1
         dynamics = constrained_dynamics(terms, contacts, self.contact_axes)
-        y1, y2 = stack(self.rd1, terms, nv), stack(self.rd2, terms, nv)
-        d1, d2 = self._stacked_desired(self.rd1, desired), self._stacked_desired(self.rd2, desired)
-        decoupling = np.vstack(
-            [y1.jacobian @ dynamics.accel_matrix, y2.jacobian @ dynamics.accel_matrix]
-        )
-        drift = np.concatenate(
-            [
-                y1.jacobian @ dynamics.accel_offset + y1.drift - d1.velocity,
-                y2.jacobian @ dynamics.accel_offset + y2.drift - d2.acceleration,
-            ]
-        )
-        eta = np.concatenate(
-            [y1.value - d1.value, y2.value - d2.value, y2.jacobian @ terms.v - d2.velocity]
-        )
+        y = stack(self.outputs, terms, self.robot.nv)
+        value, rate, target = self._stacked_desired(desired)
+        eta = np.concatenate([y.value - value, y.jacobian[n1:] @ terms.v - rate])
         grf_matrix, grf_bound = grf_rows(
             dynamics, len(contacts), self.contact_axes, self.friction_coefficient
         )
         lower, upper = self.envelope.bounds(terms.v[self.robot.actuated_v_index])
         return TaskTerms(
-            decoupling,
-            drift,
+            y.jacobian @ dynamics.accel_matrix,
+            y.jacobian @ dynamics.accel_offset + y.drift - target,
             eta,
-            self.n_rd1,
+            n1,
             self.n_rd2,
             dynamics,
             grf_matrix,
@@ -215,19 +210,21 @@ class OutputQpController:
             upper,
         )
 
-    @staticmethod
-    def _stacked_desired(outputs: Sequence[Output], desired: Mapping[str, Desired]) -> Desired:
-        missing = [o.name for o in outputs if o.name not in desired]
-        if missing:
-            raise ConfigError(f"no desired trajectory for outputs {missing}")
-        if not outputs:
-            empty = np.zeros(0)
-            return Desired(empty, empty, empty)
-        parts = [desired[o.name] for o in outputs]
-        return Desired(
+    def _stacked_desired(
+        self, desired: Mapping[str, Desired]
+    ) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """Stacked desired values, RD2 velocities, and the derivatives the outputs' rates track
+        (ẏ1ᵈ for RD1, ÿ2ᵈ for RD2)."""
+        try:
+            parts = [desired[o.name] for o in self.outputs]
+        except KeyError:
+            missing = [o.name for o in self.outputs if o.name not in desired]
+            raise ConfigError(f"no desired trajectory for outputs {missing}") from None
+        k = len(self.rd1)
+        return (
             np.concatenate([p.value for p in parts]),
-            np.concatenate([p.velocity for p in parts]),
-            np.concatenate([p.acceleration for p in parts]),
+            np.concatenate([p.velocity for p in parts[k:]] or [np.zeros(0)]),
+            np.concatenate([p.velocity for p in parts[:k]] + [p.acceleration for p in parts[k:]]),
         )
 
     def _add_torque_rate(self, problem: QpProblem) -> None:
@@ -240,11 +237,12 @@ class OutputQpController:
             )
 
     def _fill_grf(self, problem: QpProblem, task: TaskTerms) -> None:
+        """The stance contacts' rows; the rest of the block (contacts in the air) is 0 ≤ ∞."""
         rows = np.zeros((self.grf_row_count, self.robot.nu))
-        bound = np.full(self.grf_row_count, np.inf)
+        bound = np.full(self.grf_row_count, INFINITY)
         n = task.grf_matrix.shape[0]
         rows[:n], bound[:n] = task.grf_matrix, task.grf_bound
-        problem.set_rows("grf", {"tau": rows}, upper=np.minimum(bound, 1e20))
+        problem.set_rows("grf", {"tau": rows}, upper=bound)
 
     def _finish(
         self,
@@ -256,9 +254,9 @@ class OutputQpController:
     ) -> ControlResult:
         if result.success:
             # the solver meets bounds to its tolerance (~1e-8); the drivers' envelope is exact
-            solved = np.clip(
-                result.x[problem.variables["tau"]], task.tau_lower_nm, task.tau_upper_nm
-            )
+            solved = np.minimum(
+                np.maximum(result.x[problem.variables["tau"]], task.tau_lower_nm), task.tau_upper_nm
+            )  # np.clip's dispatch costs more than the two ufuncs
             tau = self.fallback.good(solved)
         else:
             tau = self.fallback.failed(task.tau_lower_nm, task.tau_upper_nm)

@@ -35,11 +35,16 @@ class TscQp(OutputQpController):
         self.kp2 = np.broadcast_to(np.asarray(kp2, dtype=np.float64), (self.n_rd2,)).copy()
         self.kd2 = np.broadcast_to(np.asarray(kd2, dtype=np.float64), (self.n_rd2,)).copy()
         self.problem = QpProblem.empty({"tau": robot.nu}, {"grf": self.grf_row_count})
+        n1, n2 = self.n_rd1, self.n_rd2
+        self._gain = np.zeros((n1 + n2, n1 + 2 * n2))
+        self._gain[:n1, :n1] = np.diag(self.kp1)
+        self._gain[n1:, n1 : n1 + n2] = np.diag(self.kp2)
+        self._gain[n1:, n1 + n2 :] = np.diag(self.kd2)
 
     def desired_error_rates(self, eta: np.ndarray) -> np.ndarray:
-        n1, n2 = self.n_rd1, self.n_rd2
-        y1, y2, dy2 = eta[:n1], eta[n1 : n1 + n2], eta[n1 + n2 :]
-        return np.concatenate([-self.kp1 * y1, -self.kp2 * y2 - self.kd2 * dy2])
+        """[Ẏ1ᵈᵉˢ; Ÿ2ᵈᵉˢ] = −K η with K = [[K_P1, 0, 0], [0, K_P2, K_D2]] (diagonal blocks)."""
+        result: np.ndarray = -(self._gain @ eta)
+        return result
 
     def _add_objective(self, problem: QpProblem, task: TaskTerms) -> float:
         """‖A τ + L_f − Ẏᵈᵉˢ‖²; no CLF, so V is NaN."""

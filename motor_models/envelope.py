@@ -108,6 +108,7 @@ class TorqueEnvelope:
             [[d.braking_limit_nm for d in pos], [d.braking_limit_nm for d in neg]]
         )
         self._slope = self._peak / (self._no_load - self._knee)
+        self._row_sign = np.array([[1.0], [-1.0]])
         self.continuous_torque_nm = np.array([p.continuous_torque_nm for p in params])
 
     @property
@@ -146,8 +147,9 @@ class TorqueEnvelope:
         """Bounds with current caps per direction (rows: positive, negative speed); caps are
         at most the peak. Both directions' motoring limits are computed at once, (2, n)."""
         omega = np.asarray(omega_rad_s, dtype=np.float64).reshape(self.n_joints)
-        voltage_line = self._slope * (self._no_load - np.abs(omega))
-        motoring = np.maximum(np.minimum(cap_nm, voltage_line), 0.0)
-        upper = np.where(omega >= 0.0, motoring[0], brake_nm[1])
-        lower = np.where(omega <= 0.0, -motoring[1], -brake_nm[0])
-        return lower, upper
+        motoring = np.minimum(cap_nm, self._slope * (self._no_load - np.abs(omega)))
+        np.maximum(motoring, 0.0, out=motoring)
+        # row 0 is the upper bound, row 1 minus the lower: motoring where the torque's sign
+        # matches the motion (or at rest), else braking against the reverse motion
+        limits = np.where(self._row_sign * omega >= 0.0, motoring, brake_nm[::-1])
+        return -limits[1], limits[0]

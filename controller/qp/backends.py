@@ -25,7 +25,7 @@ from typing import Any
 import numpy as np
 import scipy.sparse as sp
 
-from controller.qp.problem import INFINITY, FloatArray, QpProblem, QpResult
+from controller.qp.problem import FloatArray, QpProblem, QpResult
 from motor_models.errors import ConfigError
 
 OSQP_SETTINGS: dict[str, Any] = {
@@ -151,16 +151,13 @@ class DaqpBackend(QpBackend):
     def _solve(self, problem: QpProblem) -> tuple[FloatArray, str, bool, int]:
         import daqp
 
-        upper = np.concatenate([problem.x_upper, problem.upper])
-        lower = np.concatenate([problem.x_lower, problem.lower])
-        sense = np.zeros(len(upper), dtype=np.int32)
-        x, _, exitflag, info = daqp.solve(  # first n bounds are simple bounds on x
+        x, _, exitflag, info = daqp.solve(  # the first n bounds are simple bounds on x
             problem.hessian,
             problem.gradient,
             problem.constraint_matrix,
-            np.minimum(upper, INFINITY),
-            np.maximum(lower, -INFINITY),
-            sense,
+            problem.bound_upper,
+            problem.bound_lower,
+            np.zeros(problem.bound_upper.shape[0], dtype=np.int32),  # all constraints inequalities
         )
         success = exitflag >= 1
         return (

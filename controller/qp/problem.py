@@ -22,16 +22,18 @@ INFINITY = 1e20
 
 @dataclass
 class QpProblem:
-    """Dense QP data with labels for every variable block, cost term and row block."""
+    """Dense QP data with labels for every variable block, cost term and row block.
+
+    The bounds are held as DAQP takes them, simple bounds first: `bound_lower` =
+    [x_lower; lower] (n + m,), likewise `bound_upper`; `x_lower`, `lower`, ... are views.
+    """
 
     variables: dict[str, slice]
     hessian: FloatArray
     gradient: FloatArray
     constraint_matrix: FloatArray
-    lower: FloatArray
-    upper: FloatArray
-    x_lower: FloatArray
-    x_upper: FloatArray
+    bound_lower: FloatArray
+    bound_upper: FloatArray
     row_blocks: dict[str, slice] = field(default_factory=dict)
     cost_terms: list[str] = field(default_factory=list)
 
@@ -52,10 +54,8 @@ class QpProblem:
             hessian=np.zeros((n, n)),
             gradient=np.zeros(n),
             constraint_matrix=np.zeros((row, n)),
-            lower=np.full(row, -INFINITY),
-            upper=np.full(row, INFINITY),
-            x_lower=np.full(n, -INFINITY),
-            x_upper=np.full(n, INFINITY),
+            bound_lower=np.full(n + row, -INFINITY),
+            bound_upper=np.full(n + row, INFINITY),
             row_blocks=row_slices,
         )
 
@@ -67,7 +67,27 @@ class QpProblem:
     def n_rows(self) -> int:
         return int(self.constraint_matrix.shape[0])
 
-    def add_cost(self, name: str, var: str, hessian: FloatArray, gradient: FloatArray) -> None:
+    @property
+    def x_lower(self) -> FloatArray:
+        return self.bound_lower[: self.n_variables]
+
+    @property
+    def x_upper(self) -> FloatArray:
+        return self.bound_upper[: self.n_variables]
+
+    @property
+    def lower(self) -> FloatArray:
+        """Lower bounds of the rows C x."""
+        return self.bound_lower[self.n_variables :]
+
+    @property
+    def upper(self) -> FloatArray:
+        """Upper bounds of the rows C x."""
+        return self.bound_upper[self.n_variables :]
+
+    def add_cost(
+        self, name: str, var: str, hessian: FloatArray, gradient: FloatArray | float
+    ) -> None:
         """Add ½ x_vᵀ H x_v + gᵀ x_v over one variable block."""
         block = self.variables[var]
         self.hessian[block, block] += hessian
@@ -83,21 +103,23 @@ class QpProblem:
     ) -> None:
         """Fill a row block: lower ≤ Σ_v C_v x_v ≤ upper."""
         rows = self.row_blocks[block]
-        self.constraint_matrix[rows] = 0.0
+        self.constraint_matrix[rows] = 0.0  # blocks not given are zero
         for var, matrix in coefficients.items():
             self.constraint_matrix[rows, self.variables[var]] = matrix
-        self.lower[rows] = lower
-        self.upper[rows] = upper
+        n = self.n_variables
+        at = slice(n + rows.start, n + rows.stop)
+        self.bound_lower[at] = lower
+        self.bound_upper[at] = upper
 
     def set_bounds(self, var: str, lower: FloatArray | float, upper: FloatArray | float) -> None:
-        block = self.variables[var]
-        self.x_lower[block] = lower
-        self.x_upper[block] = upper
+        block = self.variables[var]  # simple bounds come first in bound_lower/upper
+        self.bound_lower[block] = lower
+        self.bound_upper[block] = upper
 
     def reset(self) -> None:
         """Zero the cost for a new tick (the shape and the row values stay until overwritten)."""
-        self.hessian[:] = 0.0
-        self.gradient[:] = 0.0
+        self.hessian.fill(0.0)
+        self.gradient.fill(0.0)
         self.cost_terms.clear()
 
     def violation(self, x: FloatArray) -> float:
