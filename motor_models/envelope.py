@@ -1,4 +1,4 @@
-"""Four-quadrant torque-speed envelopes, vectorized over joints.
+"""Four-quadrant torque-speed envelopes, for one joint or many.
 
 Motoring quadrants (torque in the direction of motion, I and III): the current limit holds the
 torque flat at the peak up to the knee speed; above it the phase-voltage limit takes over and the
@@ -20,6 +20,7 @@ the negative-speed parameters downward (the motor is at rest, no quadrant is bra
 """
 
 from collections.abc import Sequence
+from dataclasses import dataclass, replace
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -95,20 +96,7 @@ class TorqueEnvelope:
         if not params:
             raise ValueError("TorqueEnvelope needs at least one joint")
         self.params = tuple(params)
-        pos = [p.positive for p in params]
-        neg = [p.negative_or_mirror for p in params]
-        self._peak = np.array([[d.peak_torque_nm for d in pos], [d.peak_torque_nm for d in neg]])
-        self._knee = np.array(
-            [[d.knee_speed_rad_s for d in pos], [d.knee_speed_rad_s for d in neg]]
-        )
-        self._no_load = np.array(
-            [[d.no_load_speed_rad_s for d in pos], [d.no_load_speed_rad_s for d in neg]]
-        )
-        self._brake = np.array(
-            [[d.braking_limit_nm for d in pos], [d.braking_limit_nm for d in neg]]
-        )
-        self._slope = self._peak / (self._no_load - self._knee)
-        self._row_sign = np.array([[1.0], [-1.0]])
+        self._joints = [_JointEnvelope.of(p) for p in params]
         self.continuous_torque_nm = np.array([p.continuous_torque_nm for p in params])
 
     @property
@@ -122,17 +110,27 @@ class TorqueEnvelope:
 
         `derating` in [0, 1] per joint scales the current-limited part (peak and braking torque).
         """
-        if derating is None:
-            return self._bounds(omega_rad_s, self._peak, self._brake)
-        scale = np.asarray(derating, dtype=np.float64)
-        return self._bounds(omega_rad_s, self._peak * scale, self._brake * scale)
+        omega = self._speeds(omega_rad_s)
+        scale = [1.0] * len(omega) if derating is None else self._per_joint(derating, "derating")
+        pairs = [j.bounds(w, s) for j, w, s in zip(self._joints, omega, scale, strict=True)]
+        return self._arrays(pairs)
+
+    def joint_bounds(self, omega_rad_s: float, derating: float = 1.0) -> tuple[float, float]:
+        """(lower, upper) of a one-joint envelope, in floats: the drivers' path, where numpy's
+        per-call cost would be most of the work."""
+        if self.n_joints != 1:
+            raise ValueError(f"joint_bounds needs a one-joint envelope, this has {self.n_joints}")
+        return self._joints[0].bounds(float(omega_rad_s), float(derating))
 
     def continuous_bounds(self, omega_rad_s: ArrayLike) -> tuple[FloatArray, FloatArray]:
         """The same envelope with the current limit at the continuous (rated) torque."""
-        cont = self.continuous_torque_nm
-        return self._bounds(
-            omega_rad_s, np.minimum(self._peak, cont), np.minimum(self._brake, cont)
-        )
+        omega = self._speeds(omega_rad_s)
+        continuous = self.continuous_torque_nm.tolist()
+        pairs = [
+            j.capped(c).bounds(w, 1.0)
+            for j, w, c in zip(self._joints, omega, continuous, strict=True)
+        ]
+        return self._arrays(pairs)
 
     def clamp(
         self, tau_nm: ArrayLike, omega_rad_s: ArrayLike, derating: ArrayLike | None = None
@@ -141,15 +139,68 @@ class TorqueEnvelope:
         lower, upper = self.bounds(omega_rad_s, derating)
         return np.clip(np.asarray(tau_nm, dtype=np.float64), lower, upper)
 
-    def _bounds(
-        self, omega_rad_s: ArrayLike, cap_nm: FloatArray, brake_nm: FloatArray
-    ) -> tuple[FloatArray, FloatArray]:
-        """Bounds with current caps per direction (rows: positive, negative speed); caps are
-        at most the peak. Both directions' motoring limits are computed at once, (2, n)."""
-        omega = np.asarray(omega_rad_s, dtype=np.float64).reshape(self.n_joints)
-        motoring = np.minimum(cap_nm, self._slope * (self._no_load - np.abs(omega)))
-        np.maximum(motoring, 0.0, out=motoring)
-        # row 0 is the upper bound, row 1 minus the lower: motoring where the torque's sign
-        # matches the motion (or at rest), else braking against the reverse motion
-        limits = np.where(self._row_sign * omega >= 0.0, motoring, brake_nm[::-1])
-        return -limits[1], limits[0]
+    def _per_joint(self, values: ArrayLike, name: str) -> list[float]:
+        array = np.asarray(values, dtype=np.float64)
+        if array.size != self.n_joints:
+            raise ValueError(f"{name} has {array.size} values for {self.n_joints} joints")
+        result: list[float] = array.reshape(-1).tolist()
+        return result
+
+    def _speeds(self, omega_rad_s: ArrayLike) -> list[float]:
+        return self._per_joint(omega_rad_s, "omega_rad_s")
+
+    @staticmethod
+    def _arrays(pairs: list[tuple[float, float]]) -> tuple[FloatArray, FloatArray]:
+        lower, upper = zip(*pairs, strict=True)
+        return np.array(lower), np.array(upper)
+
+
+@dataclass(frozen=True, slots=True)
+class _JointEnvelope:
+    """One joint's envelope as plain floats, (positive, negative) direction pairs. In floats,
+    not numpy: for one to a dozen joints a Python loop is as fast, and a driver's one joint
+    several times faster."""
+
+    cap: tuple[float, float]
+    """Current-limited motoring torque: the peak, or less (`capped`)."""
+    brake: tuple[float, float]
+    slope: tuple[float, float]
+    """Torque lost per rad/s above the knee: peak / (no-load − knee)."""
+    no_load: tuple[float, float]
+
+    @classmethod
+    def of(cls, params: EnvelopeParams) -> "_JointEnvelope":
+        pos, neg = params.positive, params.negative_or_mirror
+        return cls(
+            (pos.peak_torque_nm, neg.peak_torque_nm),
+            (pos.braking_limit_nm, neg.braking_limit_nm),
+            tuple(  # type: ignore[arg-type]
+                d.peak_torque_nm / (d.no_load_speed_rad_s - d.knee_speed_rad_s) for d in (pos, neg)
+            ),
+            (pos.no_load_speed_rad_s, neg.no_load_speed_rad_s),
+        )
+
+    def capped(self, limit_nm: float) -> "_JointEnvelope":
+        """The current limit lowered to `limit_nm` (the voltage line stays)."""
+        cap = (min(self.cap[0], limit_nm), min(self.cap[1], limit_nm))
+        return replace(
+            self, cap=cap, brake=(min(self.brake[0], limit_nm), min(self.brake[1], limit_nm))
+        )
+
+    def bounds(self, omega: float, scale: float) -> tuple[float, float]:
+        """(lower, upper) at speed omega, the current-limited parts scaled by `scale` (thermal
+        derating): motoring where the torque's sign matches the motion (or at rest), else
+        braking against the reverse motion. A NaN speed gets the braking limits."""
+        (cap_pos, cap_neg), (brake_pos, brake_neg) = self.cap, self.brake
+        speed = abs(omega)
+        if omega >= 0.0:
+            voltage_line = self.slope[0] * (self.no_load[0] - speed)
+            upper = max(min(cap_pos * scale, voltage_line), 0.0)
+        else:
+            upper = brake_neg * scale
+        if omega <= 0.0:
+            voltage_line = self.slope[1] * (self.no_load[1] - speed)
+            lower = -max(min(cap_neg * scale, voltage_line), 0.0)
+        else:
+            lower = -brake_pos * scale
+        return lower, upper

@@ -44,6 +44,12 @@ class ThermalParams(BaseModel):
             )
         return self
 
+    def derating(self, temperature_c: float) -> float:
+        """Fraction of the current limit available at this winding temperature, in [0, 1]: 1 up
+        to `derating_start_c`, falling linearly to 0 at `max_temperature_c`."""
+        stop = self.max_temperature_c
+        return min(max((stop - temperature_c) / (stop - self.derating_start_c), 0.0), 1.0)
+
     def steady_state_torque_nm(self, temperature_c: float) -> float:
         """The torque that holds the winding at `temperature_c` forever: sqrt(ΔT/(R R_th))·k_t."""
         rise_k = temperature_c - self.ambient_temperature_c
@@ -53,11 +59,8 @@ class ThermalParams(BaseModel):
 
 def derating(params: Sequence[ThermalParams], temperature_c: ArrayLike) -> FloatArray:
     """Fraction of the current limit available at each joint's winding temperature, in [0, 1]."""
-    start = np.array([p.derating_start_c for p in params])
-    stop = np.array([p.max_temperature_c for p in params])
-    temp = np.asarray(temperature_c, dtype=np.float64)
-    fraction: FloatArray = np.clip((stop - temp) / (stop - start), 0.0, 1.0)
-    return fraction
+    temperatures = np.asarray(temperature_c, dtype=np.float64).reshape(-1).tolist()
+    return np.array([p.derating(t) for p, t in zip(params, temperatures, strict=True)])
 
 
 class ThermalModel:

@@ -80,3 +80,20 @@ def test_unknown_field_is_rejected() -> None:
         DirectionParams.model_validate(
             {"peak_torque": 1, "knee_speed_rad_s": 1, "no_load_speed_rad_s": 2}
         )
+
+
+def test_the_drivers_one_joint_path_gives_the_same_bounds_as_the_vector_path() -> None:
+    omega = np.concatenate([np.linspace(-40.0, 40.0, 161), [0.0, -0.0, np.nan]])
+    derating = [1.0, 0.7, 0.0]
+    for params in (SYMMETRIC, ASYMMETRIC):
+        one = TorqueEnvelope([params])
+        many = TorqueEnvelope([params] * len(omega))
+        for scale in derating:
+            lower, upper = many.bounds(omega, [scale] * len(omega))
+            pairs = np.array([one.joint_bounds(float(w), scale) for w in omega])
+            np.testing.assert_array_equal(pairs[:, 0], lower)
+            np.testing.assert_array_equal(pairs[:, 1], upper)
+    with pytest.raises(ValueError, match="one-joint envelope, this has 2"):
+        TorqueEnvelope([SYMMETRIC] * 2).joint_bounds(1.0)
+    with pytest.raises(ValueError, match="omega_rad_s has 3 values for 2 joints"):
+        TorqueEnvelope([SYMMETRIC] * 2).bounds([1.0, 2.0, 3.0])

@@ -1,4 +1,6 @@
 import contextlib
+import math
+import struct
 
 import numpy as np
 import pytest
@@ -162,29 +164,45 @@ def test_special_frames() -> None:
     assert parse_special(bytes.fromhex("FFFFFFFFFFFFFC")) is None
 
 
-def _numpy_float32_encode(x: float, lo: float, hi: float, bits: int) -> int:
-    """An independent float32 reference: numpy float32 scalars, as the C code computes."""
-    f32 = np.float32
-    xf = min(max(f32(x), f32(lo)), f32(hi))
-    return int((xf - f32(lo)) * f32((1 << bits) - 1) / (f32(hi) - f32(lo)))
+_FLOAT32 = struct.Struct("<f")
 
 
-def _numpy_float32_decode(code: int, lo: float, hi: float, bits: int) -> float:
-    f32 = np.float32
-    return float(f32(code) * (f32(hi) - f32(lo)) / f32((1 << bits) - 1) + f32(lo))
+def _f32(x: float) -> float:
+    """Round a double to the nearest float32, as a C float assignment does."""
+    value: float = _FLOAT32.unpack(_FLOAT32.pack(x))[0]
+    return value
+
+
+def _reference_encode(x: float, lo: float, hi: float, bits: int) -> int:
+    """An independent float32 reference: each C float operation done in double and rounded to
+    float32 (exact for +, −, ×, ÷: a double holds more than 2·24 + 2 bits)."""
+    lo32, hi32, codes = _f32(lo), _f32(hi), (1 << bits) - 1
+    clamped = _f32(min(max(x, lo32), hi32))
+    return int(_f32(_f32(_f32(clamped - lo32) * codes) / _f32(hi32 - lo32)))
+
+
+def _reference_decode(code: int, lo: float, hi: float, bits: int) -> float:
+    lo32, span = _f32(lo), _f32(_f32(hi) - _f32(lo))
+    return _f32(_f32(_f32(code * span) / ((1 << bits) - 1)) + lo32)
 
 
 @pytest.mark.parametrize(
     ("lo", "hi", "bits"),
     [(-12.5, 12.5, 16), (-12.57, 12.57, 16), (-50.0, 50.0, 12), (0.0, 5.0, 12), (-18, 18, 12)],
 )
-def test_quantizer_matches_a_numpy_float32_reference(lo: float, hi: float, bits: int) -> None:
+def test_quantizer_matches_a_float32_reference(lo: float, hi: float, bits: int) -> None:
     q = Quantizer(lo, hi, bits)
     for code in range(0, 1 << bits, 7):
-        assert q.decode(code) == _numpy_float32_decode(code, lo, hi, bits)
+        assert q.decode(code) == _reference_decode(code, lo, hi, bits)
     rng = np.random.default_rng(bits)
+    boundaries = [q.decode(c) for c in range(0, 1 << bits, 97)]  # where truncation flips
     samples = np.concatenate(
-        [rng.uniform(lo * 1.1, hi * 1.1, 5000), [q.decode(c) for c in range(0, 1 << bits, 97)]]
+        [
+            rng.uniform(lo * 1.1, hi * 1.1, 5000),
+            boundaries,
+            [math.nextafter(x, -math.inf) for x in boundaries],
+            [math.nextafter(x, math.inf) for x in boundaries],
+        ]
     )
     for x in samples:
-        assert q.encode(float(x)) == _numpy_float32_encode(float(x), lo, hi, bits)
+        assert q.encode(float(x)) == _reference_encode(float(x), lo, hi, bits)

@@ -10,7 +10,6 @@ from motor_models.envelope import TorqueEnvelope
 from motor_models.errors import ProtocolError
 from motor_models.frames import CanFrame, FrameLike
 from motor_models.spec import MotorSpec
-from motor_models.thermal import derating
 
 FAULT_CLEAR_HYSTERESIS_K = 10.0
 """An over-temperature fault clears once the winding is this far below the maximum."""
@@ -98,12 +97,11 @@ class DriverFirmware(ABC):
 
     def torque_bounds_nm(self, measured: JointMeasurement) -> tuple[float, float]:
         """The envelope at the measured speed and temperature, intersected with the protocol."""
-        scale = None
-        if self.spec.thermal is not None:
-            scale = derating([self.spec.thermal], [measured.temperature_c])
-        lower, upper = self._envelope.bounds([measured.velocity_rad_s], scale)
+        thermal = self.spec.thermal
+        scale = 1.0 if thermal is None else thermal.derating(measured.temperature_c)
+        lower, upper = self._envelope.joint_bounds(measured.velocity_rad_s, scale)
         limit = self._protocol_torque_limit_nm()
-        return max(float(lower[0]), -limit), min(float(upper[0]), limit)
+        return max(lower, -limit), min(upper, limit)
 
     # --- protocol hooks --------------------------------------------------------------------
     @abstractmethod

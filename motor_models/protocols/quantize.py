@@ -5,22 +5,18 @@ The firmware (bgkatz/motorcontrol, math_ops.c) computes in IEEE float32 and trun
     u = (int)((x - x_min) * (float)((1 << bits) - 1) / (x_max - x_min))      x clamped first
     x = (float)u * (x_max - x_min) / (float)((1 << bits) - 1) + x_min
 
-Here each operation is done in double and rounded to float32 (`_f32`), which gives the float32
-result bit for bit (a double holds more than 2·24 + 2 bits, so the double rounding is exact for
-+, −, ×, ÷), and the codes match the firmware's, including at the truncation boundaries.
+Here the same operations run on numpy float32 scalars, each rounded to float32 as C's float
+arithmetic rounds it, so the codes match the firmware's bit for bit, including at the truncation
+boundaries (the tests check against an independent reference that computes in double and rounds
+each step to float32).
 """
 
 import math
-import struct
 from dataclasses import dataclass, field
 
-_F32 = struct.Struct("<f")
+import numpy as np
 
-
-def _f32(x: float) -> float:
-    """Round a double to the nearest float32 (ties to even), as a C float assignment does."""
-    value: float = _F32.unpack(_F32.pack(x))[0]
-    return value
+_F32 = np.float32
 
 
 @dataclass(frozen=True, slots=True)
@@ -30,15 +26,18 @@ class Quantizer:
     x_min: float
     x_max: float
     bits: int
-    _lo: float = field(init=False, repr=False, compare=False)
-    _hi: float = field(init=False, repr=False, compare=False)
-    _span: float = field(init=False, repr=False, compare=False)
+    _lo: np.float32 = field(init=False, repr=False, compare=False)
+    _clamp: tuple[float, float] = field(init=False, repr=False, compare=False)
+    """The range in float32 values, as Python floats (for min/max)."""
+    _span: np.float32 = field(init=False, repr=False, compare=False)
+    _max_code: np.float32 = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
-        lo, hi = _f32(self.x_min), _f32(self.x_max)
+        lo, hi = _F32(self.x_min), _F32(self.x_max)
         object.__setattr__(self, "_lo", lo)
-        object.__setattr__(self, "_hi", hi)
-        object.__setattr__(self, "_span", _f32(hi - lo))
+        object.__setattr__(self, "_clamp", (float(lo), float(hi)))
+        object.__setattr__(self, "_span", hi - lo)
+        object.__setattr__(self, "_max_code", _F32(self.max_code))
 
     @property
     def max_code(self) -> int:
@@ -51,10 +50,9 @@ class Quantizer:
 
     def encode(self, x: float) -> int:
         """Clamp x to the range (NaN clamps to x_min, as fmaxf does) and truncate to a code."""
-        lo, hi = self._lo, self._hi
-        clamped = lo if math.isnan(x) else _f32(min(max(x, lo), hi))
-        scaled = _f32(_f32(_f32(clamped - lo) * self.max_code) / self._span)
-        return min(int(scaled), self.max_code)
+        lo = self._lo
+        clamped = lo if math.isnan(x) else _F32(min(max(x, self._clamp[0]), self._clamp[1]))
+        return min(int((clamped - lo) * self._max_code / self._span), self.max_code)
 
     def decode(self, code: int) -> float:
-        return _f32(_f32(_f32(float(code) * self._span) / self.max_code) + self._lo)
+        return float(_F32(code) * self._span / self._max_code + self._lo)
