@@ -108,6 +108,13 @@ class GaitPlanner:
         strike = params.touchdown_velocity_m_s * params.step_duration_s / 5.0
         peak = 1.6 * params.swing_height_m  # the mid-step value of [0, 0, a, a, ~0, 0] is a·0.625
         self._lift = Bezier([0.0, 0.0, peak, peak, strike, 0.0])
+        self._held = {  # constant set points, built once (read-only arrays)
+            "com_height": constant([params.com_height_m]),
+            "torso_pitch": constant([params.torso_pitch_rad]),
+        }
+        for desired in self._held.values():
+            for array in (desired.value, desired.velocity, desired.acceleration):
+                array.flags.writeable = False
         self.state: GaitState | None = None
 
     @property
@@ -150,7 +157,7 @@ class GaitPlanner:
         state = self.state
         assert state is not None
         limit = self.params.acceleration_m_s2 * dt_s
-        state.speed_m_s += float(np.clip(target_speed_m_s - state.speed_m_s, -limit, limit))
+        state.speed_m_s += min(max(target_speed_m_s - state.speed_m_s, -limit), limit)
         s = self.phase(time_s)
         touchdown = swing_contact and s >= self.params.touchdown_guard
         if touchdown or s >= self.params.max_step_fraction:
@@ -208,7 +215,8 @@ class GaitPlanner:
         remaining = max(params.step_duration_s * (1.0 - s), 0.0)
         p_pre, v_pre = self.hlip.predict(p, v, remaining)
         target = self.hlip.step_length(p_pre, v_pre, state.speed_m_s + state.speed_correction_m_s)
-        state.target_m = float(np.clip(target, -params.max_step_length_m, params.max_step_length_m))
+        longest = params.max_step_length_m
+        state.target_m = min(max(target, -longest), longest)
         rate = 1.0 / params.step_duration_s
         b, db, ddb = _SMOOTH_STEP(s)
         span = state.target_m - state.swing_start_x_m
@@ -223,8 +231,4 @@ class GaitPlanner:
             np.array([span * db[0] * rate, dz]),
             np.array([span * ddb[0] * rate**2, ddz]),
         )
-        return {
-            "com_height": constant([params.com_height_m]),
-            "torso_pitch": constant([params.torso_pitch_rad]),
-            "swing_foot": swing,
-        }
+        return {**self._held, "swing_foot": swing}
