@@ -19,7 +19,7 @@ Jacobians' rates, the stance foot being still:
 
     [J_ω,b ; J_s,b] v_b = [R_m ω_gyro − J_ω,j q̇_j ; −J_s,j q̇_j]
 
-with the Jacobians of the last Gauss–Newton iterate (within the step tolerance of q).
+with the Jacobians at the final q.
 
 The stance point p_s: on the first call (or after `reset`) the base's horizontal coordinates
 are those of the neutral configuration (the origin is where the robot started) and the stance
@@ -47,10 +47,14 @@ _WORLD_ALIGNED = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 ROOT_JOINT_ID = 1
 """The floating base is joint 1 of the Pinocchio model."""
 MAX_ITERATIONS = 5
-STEP_TOLERANCE = 1e-6
-"""Gauss–Newton stops after a step smaller than this (tangent space of the root joint): it
-converges quadratically, so the error left after such a step is ~1e-12, far below the
-encoders' 16-bit quantization (~4e-4 rad)."""
+STEP_TOLERANCE = 1e-3
+"""Gauss–Newton stops after a step smaller than this (tangent space of the root joint). It
+converges quadratically, so such a step leaves little: on 2000 walking ticks with encoder noise
+of one 16-bit code, stopping there kept q within 2e-10 of the fully converged estimate and took
+one iteration on 1998 of them (a tolerance of 1e-6 took two on every tick); a robot dropping
+centimetres a tick was left within 1e-8 m. Both are far below the encoders' quantization
+(~4e-4 rad, ~3e-4 m at the leg's length). The Jacobians for the velocity are taken at the final
+q, so the velocity is exact for that q."""
 RANK_TOLERANCE = 1e-10
 """A QR factor whose smallest |R_ii| is below this times its largest counts as rank deficient."""
 QUATERNION_NORM_TOLERANCE = 1e-3
@@ -218,12 +222,11 @@ class LegOdometry:
         self, q: FloatArray, imu_rotation: FloatArray, foot_id: int | None
     ) -> FloatArray:
         """Gauss–Newton on the root joint's coordinates; `foot_id` None: orientation rows only.
-        Leaves the Jacobians of the last iterate in place (one step of < STEP_TOLERANCE from q)."""
+        Leaves the Jacobians at the returned q in place (for the velocity)."""
         model, data = self._model, self._data
         rows = 3 if foot_id is None else 6
         system, residual, tangent = self._system[:rows], self._right_side[:rows], self._tangent
         kinematics_foot = self._imu_id if foot_id is None else foot_id
-        converged = False
         for iteration in range(1, MAX_ITERATIONS + 1):
             self._kinematics(q, kinematics_foot)
             rotation = data.oMf[self._imu_id].rotation
@@ -237,10 +240,8 @@ class LegOdometry:
             q = pin.integrate(model, q, tangent)
             self.iterations = iteration
             if math.sqrt(float(step @ step)) < STEP_TOLERANCE:
-                converged = True
                 break
-        if not converged:
-            self._kinematics(q, kinematics_foot)  # the velocity needs the Jacobians at q
+        self._kinematics(q, kinematics_foot)  # the velocity needs the Jacobians at q
         return np.asarray(q, dtype=np.float64)
 
     def _ground_point(self, q: FloatArray, foot_id: int) -> FloatArray:

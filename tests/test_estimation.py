@@ -23,6 +23,11 @@ GROUND_HEIGHT_M = 0.01 - 1.0e-5
 """RABBIT's foot point (the 1 cm sphere's centre) at rest: MuJoCo's contact settles it about
 10 µm into the ground under the robot's weight (measured in this plant)."""
 EXACT = 1e-9
+CONVERGED_M = 1e-7
+"""The base position while the robot moves fast (dropping onto its feet, centimetres a tick):
+Gauss–Newton stops after a step below STEP_TOLERANCE (1e-3), which leaves an error of order
+that step squared times the kinematics' curvature; seen up to 1.01e-8 m (4 orders below one
+encoder code at the leg's length)."""
 RABBIT_BASE_LINEAR = [0, 1]  # MuJoCo and Pinocchio: slide x, slide z, hinge pitch
 BOLT_BASE_LINEAR = [0, 1, 2]  # free flyer position
 
@@ -164,7 +169,7 @@ def test_tracks_the_plant_at_1khz_exactly_up_to_the_stance_foot_slip(held: bool)
         slip = foot_velocity[3:]
         np.testing.assert_allclose(q[2:], truth.q[2:], rtol=0, atol=EXACT)  # pitch, joints
         offset = stance_point(odometry) - foot
-        np.testing.assert_allclose(q[:2], truth.q[:2] + offset[[0, 2]], rtol=0, atol=EXACT)
+        np.testing.assert_allclose(q[:2], truth.q[:2] + offset[[0, 2]], rtol=0, atol=CONVERGED_M)
         expected_v = truth.v.copy()
         expected_v[:3] += slip_velocity_term(robot, truth.q, truth.v, slip)
         np.testing.assert_allclose(v, expected_v, rtol=0, atol=1e-8)
