@@ -149,7 +149,7 @@ class RobotModel:
 
     def compute(self, q: FloatArray, v: FloatArray) -> ModelTerms:
         """All per-tick terms at (q, v). Every array is fresh (Pinocchio's data is reused by the
-        next call); reading Pinocchio through few calls keeps this near 10 µs for the walker."""
+        next call); reading Pinocchio through few calls keeps this near 17 µs for the walker."""
         model, data = self.model, self.data
         pin.computeAllTerms(model, data, q, v)
         com = pin.centerOfMass(model, data, q, v, self._zero_v)  # 2nd order, v̇ = 0: acom = J̇v
