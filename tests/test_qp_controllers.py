@@ -8,7 +8,7 @@ import pytest
 
 from controller.clf import ResClf
 from controller.clf_qp import ClfQp
-from controller.contact import constrained_dynamics
+from controller.contact import constrained_dynamics, friction_pyramid, grf_rows
 from controller.outputs import ComHeight, FramePitch, JointAngles, RelativePosition
 from controller.qp.backends import OsqpBackend, QpoasesBackend
 from controller.robot_description import load_robot_description
@@ -77,6 +77,37 @@ def test_contact_elimination_satisfies_the_dynamics_and_the_contact() -> None:
     sol = np.linalg.solve(kkt, np.concatenate([terms.actuation @ tau - terms.bias, -drift]))
     np.testing.assert_allclose(qdd, sol[: robot.nv], atol=1e-9)
     np.testing.assert_allclose(force, -sol[robot.nv :], atol=1e-7)
+
+
+def test_contact_elimination_in_3d_with_two_feet_matches_pinocchio() -> None:
+    """Bolt (free flyer, nv 12, six actuators) on both point feet, forces along x, y, z: the
+    same accelerations and forces as Pinocchio's own contact dynamics (forwardDynamics), and
+    five friction-pyramid rows a contact."""
+    bolt = load_robot_description(Path(__file__).parents[1] / "configs/robots/bolt.yaml")
+    robot = RobotModel(bolt)
+    rng = np.random.default_rng(3)
+    q = robot.neutral()
+    q[7:] += rng.normal(0.0, 0.2, robot.nv - 6)
+    v = rng.normal(0.0, 0.5, robot.nv)
+    terms = robot.compute(q, v)
+    feet = list(bolt.contact_points)
+    dyn = constrained_dynamics(terms, feet, "xyz")
+    tau = rng.normal(0.0, 2.0, robot.nu)
+    qdd = dyn.accel_matrix @ tau + dyn.accel_offset
+    force = dyn.force_matrix @ tau + dyn.force_offset
+    jac = np.vstack([terms.frames[f].linear_jacobian for f in feet])
+    drift = np.concatenate([terms.frames[f].linear_drift for f in feet])
+    np.testing.assert_allclose(jac @ qdd + drift, 0.0, atol=1e-9)
+    reference = pin.forwardDynamics(
+        robot.model, robot.model.createData(), q, v, terms.actuation @ tau, jac, drift, 0.0
+    )
+    np.testing.assert_allclose(qdd, reference, atol=1e-8)
+    residual = terms.mass_matrix @ qdd + terms.bias - terms.actuation @ tau - jac.T @ force
+    np.testing.assert_allclose(residual, 0.0, atol=1e-8)
+    rows, bound = grf_rows(dyn, len(feet), "xyz", 0.6)
+    assert rows.shape == (10, robot.nu) and bound.shape == (10,)
+    pyramids = np.kron(np.eye(2), friction_pyramid("xyz", 0.6))  # R F ≤ 0 per contact
+    np.testing.assert_allclose(rows @ tau - bound, pyramids @ force, atol=1e-8)
 
 
 @pytest.mark.parametrize("method", ["care", "ctle"])
