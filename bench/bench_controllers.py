@@ -19,23 +19,20 @@ from unittest import mock
 import numpy as np
 
 from bench.timing import busy_wait_us, machine_line
-from controller.clf_qp import ClfQp
-from controller.outputs import ComHeight, FramePitch, RelativePosition
+from controller.gait import GaitParams
 from controller.qp import available_backends, make_backend
-from controller.robot_description import load_robot_description
 from controller.robot_model import ModelTerms, RobotModel
 from controller.task import OutputQpController
 from controller.trajectories import Desired
-from controller.tsc_qp import TscQp
-from controller.walking import WALKING_DEFAULTS
+from controller.walking import WalkingController
 from hil.direct import run_direct
 from hil.walk_run import WalkConfig
+from hil.walk_setup import FEET, TORSO_FRAME, joint_envelope
 from hil.wiring import load_wiring
-from motor_models.catalog import default_catalog
-from motor_models.envelope import TorqueEnvelope
 
 ROOT = Path(__file__).parents[1]
-DESCRIPTION = load_robot_description(ROOT / "configs/robots/rabbit.yaml")
+WIRING = load_wiring(ROOT / "configs/robots/rabbit_wiring.yaml")
+DESCRIPTION = WIRING.description
 N_TICKS = 2000
 SETTLE_S = 2.0
 """Walking time skipped before recording (release, speed ramp)."""
@@ -71,40 +68,35 @@ def _recording(into: list[QpInput]) -> Iterator[None]:
 
 def recorded_walk() -> list[QpInput]:
     """N_TICKS walking ticks of a direct-loop run, after SETTLE_S of walking."""
-    wiring = load_wiring(ROOT / "configs/robots/rabbit_wiring.yaml")
     config = WalkConfig(controller="tsc", speed_m_s=0.5)
     config = config.model_copy(
         update={"duration_s": config.hold_s + SETTLE_S + (N_TICKS + 1) * config.dt_s}
     )
     inputs: list[QpInput] = []
     with _recording(inputs):
-        log = run_direct(wiring.description, wiring, config)
+        log = run_direct(WIRING.description, WIRING, config)
     if log.fall_reason:
         raise RuntimeError(f"the recording walk fell: {log.fall_reason}")
     return inputs[-N_TICKS:]
 
 
-def make_controller(
-    kind: str, robot: RobotModel, backend: str, stance: str, swing: str
-) -> ClfQp | TscQp:
-    """The walking controller's QP for one stance domain (its gains, as `walking.py` has them)."""
-    envelope = TorqueEnvelope([default_catalog()["RABBIT-HD50"].envelope] * robot.nu)
-    outputs = [
-        ComHeight(),
-        FramePitch("imu"),
-        RelativePosition(swing, stance, "xz", name="swing_foot"),
-    ]
-    if kind == "CLF-QP":
-        return ClfQp(robot, [], outputs, envelope, backend=backend, **WALKING_DEFAULTS["clf"])
-    return TscQp(robot, [], outputs, envelope, backend=backend, **WALKING_DEFAULTS["tsc"])
+def walking_qps(kind: str, backend: str) -> tuple[RobotModel, dict[str, OutputQpController]]:
+    """The walking controller's QP for each stance foot (frame name), built as the walk builds
+    them (`WalkingController`: its outputs, gains and the wiring's joint envelope)."""
+    walker = WalkingController(
+        RobotModel(DESCRIPTION),
+        "clf" if kind == "CLF-QP" else "tsc",
+        joint_envelope(WIRING),
+        GaitParams(),
+        FEET,
+        TORSO_FRAME,
+        backend=backend,
+    )
+    return walker.robot, {FEET[stance]: qp for stance, qp in walker.controllers.items()}
 
 
 def run(kind: str, backend: str, inputs: list[QpInput]) -> dict[str, np.ndarray]:
-    robot = RobotModel(DESCRIPTION)
-    controllers = {
-        foot: make_controller(kind, robot, backend, foot, other)
-        for foot, other in (("left_foot", "right_foot"), ("right_foot", "left_foot"))
-    }
+    robot, controllers = walking_qps(kind, backend)
     reference = make_backend("daqp")
     model_us, build_us, solve_us, tick_us, error, failed = [], [], [], [], [], []
     gc.disable()

@@ -138,10 +138,9 @@ class StackedOutputs:
     drift: FloatArray
 
 
-def stack(outputs: Sequence[Output], terms: ModelTerms, nv: int) -> StackedOutputs:
-    """The outputs' values, Jacobians and drifts, one row block per output, in order."""
-    if not outputs:
-        return StackedOutputs(np.zeros(0), np.zeros((0, nv)), np.zeros(0))
+def stack(outputs: Sequence[Output], terms: ModelTerms) -> StackedOutputs:
+    """The outputs' values, Jacobians and drifts, one row block per output, in order (at least
+    one output)."""
     values = [o.evaluate(terms) for o in outputs]
     return StackedOutputs(
         np.concatenate([v.value for v in values]),

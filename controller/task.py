@@ -190,7 +190,7 @@ class OutputQpController:
         each: A = J Ā, L_f = J b̄ + J̇v − [ẏ1ᵈ; ÿ2ᵈ]."""
         n1 = self.n_rd1
         dynamics = constrained_dynamics(terms, contacts, self.contact_axes)
-        y = stack(self.outputs, terms, self.robot.nv)
+        y = stack(self.outputs, terms)
         value, rate, target = self._stacked_desired(desired)
         eta = np.concatenate([y.value - value, y.jacobian[n1:] @ terms.v - rate])
         grf_matrix, grf_bound = grf_rows(
