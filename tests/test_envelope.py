@@ -93,6 +93,10 @@ def test_the_drivers_one_joint_path_gives_the_same_bounds_as_the_vector_path() -
             pairs = np.array([one.joint_bounds(float(w), scale) for w in omega])
             np.testing.assert_array_equal(pairs[:, 0], lower)
             np.testing.assert_array_equal(pairs[:, 1], upper)
+    one = TorqueEnvelope([ASYMMETRIC])
+    assert one.joint_bounds(20.0) == (-20.0, 10.0)  # quadrant I: 20 (30 − 20) / 20; braking
+    assert one.joint_bounds(-16.0) == (-8.0, 12.0)  # quadrant III: 16 (24 − 16) / 16; braking
+    assert one.joint_bounds(-16.0, 0.5) == (-8.0, 6.0)  # derating scales the current limits
     with pytest.raises(ValueError, match="one-joint envelope, this has 2"):
         TorqueEnvelope([SYMMETRIC] * 2).joint_bounds(1.0)
     with pytest.raises(ValueError, match="omega_rad_s has 3 values for 2 joints"):
