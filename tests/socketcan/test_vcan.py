@@ -53,17 +53,35 @@ def test_walks_5_s_over_socketcan_in_lockstep(walk: tuple[HilResult, Path, Path]
     assert result.controller.counters["unknown"] == 0
 
 
-def _frames(path: Path, rename: dict[str, str]) -> dict[str, list[tuple[int, bytes]]]:
-    frames: dict[str, list[tuple[int, bytes]]] = {}
+Frame = tuple[int, bytes]
+
+
+def _frames(path: Path, rename: dict[str, str]) -> dict[str, list[tuple[bool | None, Frame]]]:
+    """Per bus, in file order: (received by the controller, if the log says; (id, data))."""
+    frames: dict[str, list[tuple[bool | None, Frame]]] = {}
     for message in can.LogReader(str(path)):
         bus = rename.get(message.channel, message.channel)
-        frames.setdefault(bus, []).append((message.arbitration_id, bytes(message.data)))
+        frames.setdefault(bus, []).append(
+            (message.is_rx, (message.arbitration_id, bytes(message.data)))
+        )
     return frames
+
+
+def _by_sender(
+    frames: list[tuple[bool | None, Frame]], controller_ids: set[int]
+) -> tuple[list[Frame], list[Frame]]:
+    """(the controller's frames, the rig's frames), each in the order seen."""
+    sent = [f for _, f in frames if f[0] in controller_ids]
+    return sent, [f for _, f in frames if f[0] not in controller_ids]
 
 
 def test_candump_agrees_with_the_hil_log_frame_for_frame(
     walk: tuple[HilResult, Path, Path],
 ) -> None:
+    """Each sender's frames match one for one and in order. Across senders the kernel promises
+    no single order: a vcan frame is handed to each listening socket in turn (the latest opened
+    first), so with two CPUs the rig can read a command, answer it, and have candump see the
+    answer before candump's own copy of the command. That was seen once in some 300 000 frames."""
     _, hil_log, dump = walk
     ours = _frames(hil_log, {})
     theirs = _frames(dump, {v: k for k, v in CHANNELS.items()})
@@ -71,14 +89,18 @@ def test_candump_agrees_with_the_hil_log_frame_for_frame(
     exit_motor_mode = MitSpecial.EXIT_MOTOR_MODE.frame_data
     for bus in ours:
         assert len(ours[bus]) > 20_000
-        stops = sum(1 for _, data in ours[bus] if data == exit_motor_mode)
-        assert stops == 2 and all(d == exit_motor_mode for _, d in ours[bus][-stops:]), bus
-        body = len(ours[bus]) - stops
-        assert theirs[bus][:body] == ours[bus][:body], bus
-        # the last command's answers (which the controller no longer reads) and the stop
-        # frames may interleave on the bus: after the body, only those
-        tail = theirs[bus][body:]
-        assert [f for f in tail if f[0] != 0] == ours[bus][body:], bus
+        controller_ids = {f[0] for rx, f in ours[bus] if rx is False}
+        assert controller_ids.isdisjoint(f[0] for rx, f in ours[bus] if rx), bus
+        our_commands, our_answers = _by_sender(ours[bus], controller_ids)
+        their_commands, their_answers = _by_sender(theirs[bus], controller_ids)
+        stops = sum(1 for _, data in our_commands if data == exit_motor_mode)
+        assert stops == 2 and all(d == exit_motor_mode for _, d in our_commands[-stops:]), bus
+        assert their_commands == our_commands, bus
+        # the controller no longer reads the answers to its last command and to its stop
+        # frames: candump has them after everything the controller logged
+        assert their_answers[: len(our_answers)] == our_answers, bus
+        late = their_answers[len(our_answers) :]
+        assert len(late) <= 2 * stops and all(f[0] == 0 for f in late), (bus, late)
 
 
 def test_enobufs_is_counted_named_and_recovered() -> None:
