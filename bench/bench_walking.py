@@ -1,5 +1,6 @@
-"""The walking report: speed sweep, push recovery and the direct loop's real-time factor, for
-both controllers (simulated time; wall time only for the real-time factor and tick times).
+"""The walking report: speed sweep, 1.0 m/s against the actuator's peak torque, push recovery
+and the direct loop's real-time factor, for both controllers (simulated time; wall time only
+for the real-time factor and tick times).
 
 Run: ./dev.sh bench   (or .venv/bin/python -m bench.bench_walking)
 """
@@ -10,15 +11,19 @@ from pathlib import Path
 import numpy as np
 
 from bench.timing import machine_line
+from controller.gait import GaitParams
 from hil.direct import run_direct
-from hil.walk_run import Push, WalkConfig
-from hil.wiring import load_wiring
+from hil.walk_run import Push, WalkConfig, WalkLog
+from hil.wiring import Wiring, load_wiring
 
 WIRING = load_wiring(Path(__file__).parents[1] / "configs/robots/rabbit_wiring.yaml")
 SPEEDS = (0.0, 0.25, 0.5, 0.75, 1.0, -0.25)
 SWEEP_S = 20.0
 PUSH_AT_S = 6.0
 PUSH_RUN_S = 11.0
+PEAKS_NM = (90.0, 100.0, 120.0, 150.0)
+FAST_GAIT = GaitParams(acceleration_m_s2=0.2, max_step_length_m=0.55)
+"""Settings for 1.0 m/s: a gentler ramp (at 0.5 m/s² the speed overshoots), longer steps."""
 
 
 def sweep(controller: str) -> None:
@@ -43,6 +48,36 @@ def sweep(controller: str) -> None:
             f"{1e3 * rms['torso_pitch']:>11.1f}{1e3 * rms['swing_foot_x']:>10.1f}"
             f"{1e3 * rms['swing_foot_z']:>10.1f}{100 * log.envelope_binding_fraction():>8.1f}"
             f"{int((~log.qp_success).sum()):>9}{log.time_s[-1] / wall:>6.2f}"
+        )
+
+
+def swing_hip_torque_nm(log: WalkLog, wiring: Wiring) -> float:
+    """Median |τ| of the swing leg's hip over the walking ticks (stance 0 = left)."""
+    names = [j.joint for j in wiring.joints]
+    left, right = names.index("left_hip"), names.index("right_hip")
+    walking = log.walking
+    swing = np.where(log.stance[walking] == 0, right, left)
+    return float(np.median(np.abs(log.torque_nm[walking][np.arange(swing.size), swing])))
+
+
+def fast_walking(controller: str) -> None:
+    """1.0 m/s against the actuator's peak torque (the catalog's RABBIT-HD50 has 90 N·m)."""
+    print(
+        f"\n{controller.upper()}-QP at 1.0 m/s, {SWEEP_S:.0f} s, ramp 0.2 m/s², steps ≤ 0.55 m, "
+        "against the actuator's peak torque"
+    )
+    print(f"{'peak N·m':>9}{'result':>22}{'mean m/s':>10}{'swing hip |τ| p50':>19}{'binds %':>8}")
+    for peak in PEAKS_NM:
+        wiring = WIRING.with_peak_torque(peak)
+        config = WalkConfig(
+            controller=controller, speed_m_s=1.0, duration_s=SWEEP_S, gait=FAST_GAIT
+        )  # type: ignore[arg-type]
+        log = run_direct(wiring.description, wiring, config)
+        result = f"fell at {log.fall_time_s:.1f} s" if log.fall_reason else "walked"
+        print(
+            f"{peak:>9.0f}{result:>22}{log.mean_speed_m_s():>10.3f}"
+            f"{swing_hip_torque_nm(log, wiring):>19.1f}"
+            f"{100 * log.envelope_binding_fraction():>8.1f}"
         )
 
 
@@ -84,6 +119,8 @@ def main() -> None:
     print(machine_line())
     for controller in ("clf", "tsc"):
         sweep(controller)
+    for controller in ("clf", "tsc"):
+        fast_walking(controller)
     print(f"\npush recovery at 0.5 m/s: 0.1 s horizontal push on the torso at t = {PUSH_AT_S} s")
     for controller in ("clf", "tsc"):
         forward, backward = largest_push(controller, 1.0), largest_push(controller, -1.0)

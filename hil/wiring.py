@@ -14,7 +14,7 @@ Validated at load against the robot description: unknown joints, actuated joints
 unwired, duplicate ids on one bus and unknown motors are errors that name the joint.
 """
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Literal
 
@@ -76,6 +76,11 @@ class Wiring:
     @property
     def motors(self) -> tuple[MotorSpec, ...]:
         return tuple(j.motor for j in self.joints)
+
+    def with_peak_torque(self, peak_nm: float) -> "Wiring":
+        """Every joint's actuator with `peak_nm` peak torque (`MotorSpec.with_peak_torque`)."""
+        joints = tuple(replace(j, motor=j.motor.with_peak_torque(peak_nm)) for j in self.joints)
+        return replace(self, joints=joints)
 
 
 def load_wiring(path: Path, catalog: Catalog | None = None) -> Wiring:

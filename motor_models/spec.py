@@ -70,6 +70,21 @@ class MotorSpec(_Strict):
     def reflected_inertia_kg_m2(self) -> float:
         return self.gear_ratio**2 * self.rotor_inertia_kg_m2
 
+    def with_peak_torque(self, peak_nm: float) -> "MotorSpec":
+        """This actuator with `peak_nm` as its peak torque in both directions, everything else
+        kept (knee and no-load speeds, an explicit braking limit): what-if studies of how much
+        torque a gait needs. An MIT torque range below the new peak is widened to carry it.
+        Validated like a file: a peak below the continuous torque is a ValueError."""
+        data = self.model_dump()
+        data["name"] = f"{self.name}@{peak_nm:g}Nm"
+        for side in ("positive", "negative"):
+            if data["envelope"][side] is not None:
+                data["envelope"][side]["peak_torque_nm"] = peak_nm
+        if data["protocol"]["kind"] == "mit":
+            range_nm = data["protocol"]["torque_max_nm"]
+            data["protocol"]["torque_max_nm"] = max(range_nm, peak_nm)
+        return MotorSpec.model_validate(data)
+
 
 def load_motor_spec(path: Path) -> MotorSpec:
     """Load a calibration or single-motor file."""

@@ -4,6 +4,7 @@ import pytest
 import yaml
 
 from motor_models.catalog import default_catalog, load_catalog
+from motor_models.envelope import DirectionParams, EnvelopeParams
 from motor_models.errors import ConfigError
 from motor_models.spec import MitProtocol, load_motor_spec
 
@@ -31,6 +32,42 @@ def test_rabbit_actuator_is_in_the_literature_band() -> None:
     spec = default_catalog()["RABBIT-HD50"]
     assert 75.0 <= spec.envelope.positive.peak_torque_nm <= 100.0
     assert spec.reflected_inertia_kg_m2 == pytest.approx(0.83, abs=1e-3)
+
+
+def test_a_stronger_variant_changes_the_peak_only_and_stays_valid() -> None:
+    spec = default_catalog()["RABBIT-HD50"]
+    strong = spec.with_peak_torque(150.0)
+    assert strong.name == "RABBIT-HD50@150Nm"
+    assert strong.envelope.positive.peak_torque_nm == 150.0
+    assert strong.envelope.negative_or_mirror.peak_torque_nm == 150.0
+    knee_and_no_load = ("knee_speed_rad_s", "no_load_speed_rad_s")
+    for field in knee_and_no_load:
+        assert getattr(strong.envelope.positive, field) == getattr(spec.envelope.positive, field)
+    assert isinstance(strong.protocol, MitProtocol) and strong.protocol.torque_max_nm == 150.0
+    assert strong.thermal == spec.thermal and strong.gear_ratio == spec.gear_ratio
+    asymmetric = default_catalog()["AK80-9"].model_copy(
+        update={
+            "envelope": EnvelopeParams(
+                positive=DirectionParams(
+                    peak_torque_nm=18.0, knee_speed_rad_s=10.0, no_load_speed_rad_s=40.0
+                ),
+                negative=DirectionParams(
+                    peak_torque_nm=16.0,
+                    knee_speed_rad_s=10.0,
+                    no_load_speed_rad_s=40.0,
+                    braking_torque_nm=12.0,
+                ),
+                continuous_torque_nm=9.0,
+            )
+        }
+    )
+    weaker = asymmetric.with_peak_torque(10.0)
+    assert weaker.envelope.negative is not None
+    assert weaker.envelope.negative.peak_torque_nm == 10.0
+    assert weaker.envelope.negative.braking_torque_nm == 12.0  # an explicit limit is kept
+    assert isinstance(weaker.protocol, MitProtocol) and weaker.protocol.torque_max_nm == 18.0
+    with pytest.raises(ValueError, match=r"continuous_torque_nm .* exceeds"):
+        spec.with_peak_torque(30.0)  # below its 40 N·m continuous torque
 
 
 def test_thermal_continuous_torque_is_consistent_with_rated() -> None:

@@ -93,3 +93,18 @@ def test_walks_20_s_fast_and_backward_at_the_commanded_speed(controller: str, sp
     Within 15% of the command: the CLF-QP walks backward at −0.215 m/s for −0.25 (seen here)."""
     config = WalkConfig(controller=controller, speed_m_s=speed, duration_s=20.0)  # type: ignore[arg-type]
     _check_walk(run_direct(WIRING.description, WIRING, config), speed, rel=0.15)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("controller", ["clf", "tsc"])
+def test_walks_20_s_at_1_m_s_on_a_stronger_actuator(controller: str) -> None:
+    """1.0 m/s asks more of the actuator than RABBIT-HD50's 90 N·m peak (docs/controllers.md):
+    once at speed, the swing hip alone needs ~90 N·m at its median tick. On a 150 N·m variant,
+    with the ramp at 0.2 m/s² (at 0.5 the speed overshoots) and steps up to 0.55 m, both
+    controllers walk 1.0 m/s. Seen with the catalog's 90 N·m and these settings: TSC-QP fell at
+    8.5 s, CLF-QP walked at 0.69 m/s; at 100 N·m both fell (16.9 s, 9.3 s)."""
+    wiring = WIRING.with_peak_torque(150.0)
+    gait = GaitParams(acceleration_m_s2=0.2, max_step_length_m=0.55)
+    config = WalkConfig(controller=controller, speed_m_s=1.0, duration_s=20.0, gait=gait)  # type: ignore[arg-type]
+    log = run_direct(wiring.description, wiring, config)
+    _check_walk(log, 1.0)
