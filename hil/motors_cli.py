@@ -4,7 +4,6 @@ from pathlib import Path
 
 import click
 
-from hil.plots.envelope import envelope_grid, plot_envelope
 from motor_models.catalog import Catalog, default_catalog, load_catalog
 from motor_models.envelope import TorqueEnvelope
 from motor_models.spec import MotorSpec, load_motor_spec
@@ -80,7 +79,7 @@ def show_motor(
     click.echo(
         f"{'omega rad/s':>12}{'tau_lb N·m':>12}{'tau_ub N·m':>12}{'cont_lb':>10}{'cont_ub':>10}"
     )
-    for omega in envelope_grid(spec, points):
+    for omega in spec.envelope.speed_grid(points):
         lower, upper = envelope.bounds([omega], scale)
         cont_lower, cont_upper = envelope.continuous_bounds([omega])
         click.echo(
@@ -103,6 +102,8 @@ def plot_motor(motor: str, output: Path | None, catalog_path: Path | None) -> No
     """Plot MOTOR's four-quadrant envelope (peak and continuous) to a PNG."""
     spec = resolve_motor(motor, _catalog(catalog_path))
     path = output or Path("out") / f"envelope-{spec.name}.png"
+    from hil.plots.envelope import plot_envelope  # matplotlib loads on the first plot (~0.4 s)
+
     plot_envelope(spec, path)
     click.echo(f"wrote {path}")
 

@@ -11,7 +11,6 @@ from hil.bus import BusConfig, BusTiming
 from hil.can_timing.faults import Faults
 from hil.direct import run_direct
 from hil.experiment import Experiment, load_experiment
-from hil.plots.bus import plot_buses
 from hil.run_summary import comparison_rows, format_table, outcome, summary_rows
 from hil.session import HilSession
 from motor_models.config_io import load_model, validate
@@ -122,6 +121,8 @@ def run(
             name: [(w.start_s, w.duration_s) for w in faults.for_bus(name).bus_off]
             for name in result.controller.buses
         }
+        from hil.plots.bus import plot_buses  # matplotlib loads on the first plot (~0.4 s)
+
         written = plot_buses(result.controller.buses, result.events, bus_off, title, bus_plot)
         click.echo(f"wrote {written}")
     if result.recording is not None:

@@ -84,6 +84,13 @@ class EnvelopeParams(BaseModel):
     def negative_or_mirror(self) -> DirectionParams:
         return self.positive if self.negative is None else self.negative
 
+    def speed_grid(self, n_points: int) -> FloatArray:
+        """Speeds spanning both directions to 10% past the larger no-load speed."""
+        top = 1.1 * max(
+            self.positive.no_load_speed_rad_s, self.negative_or_mirror.no_load_speed_rad_s
+        )
+        return np.linspace(-top, top, n_points)
+
 
 class TorqueEnvelope:
     """Torque bounds for n joints at once: `bounds(omega)` -> (tau_lb, tau_ub), each shape (n,).

@@ -12,7 +12,6 @@ import yaml
 
 from hil.calibration.fit import Fit, fit_envelope
 from hil.calibration.sweep import BenchClient, SweepPlan, SweepResult, run_sweep
-from hil.plots.calibration import plot_calibration
 from motor_models.spec import Calibration, MotorSpec, load_motor_spec
 
 
@@ -78,5 +77,7 @@ def calibrate(
     plot = None
     if plot_path is not None:
         title = f"{spec.name}: calibrated envelope (fit RMS {fit.rms_error_nm:.3f} N·m)"
+        from hil.plots.calibration import plot_calibration  # matplotlib loads when first used
+
         plot = plot_calibration(sweep.samples, fit.envelope, datasheet.envelope, title, plot_path)
     return CalibrationReport(spec, fit, sweep, path, plot)

@@ -12,21 +12,12 @@ from motor_models.envelope import TorqueEnvelope
 from motor_models.spec import MotorSpec
 
 
-def envelope_grid(spec: MotorSpec, n_points: int) -> np.ndarray:
-    """Speeds spanning both directions to 10% past the larger no-load speed."""
-    params = spec.envelope
-    top = 1.1 * max(
-        params.positive.no_load_speed_rad_s, params.negative_or_mirror.no_load_speed_rad_s
-    )
-    return np.linspace(-top, top, n_points)
-
-
 def plot_envelope(
     spec: MotorSpec, path: Path, extra_points: tuple[np.ndarray, np.ndarray] | None = None
 ) -> Path:
     """Write a PNG of the envelope; `extra_points` (omega, tau) are drawn as measured points."""
     envelope = TorqueEnvelope([spec.envelope])
-    omega = envelope_grid(spec, 801)
+    omega = spec.envelope.speed_grid(801)
     peak = np.array([envelope.bounds([w]) for w in omega])[:, :, 0]
     cont = np.array([envelope.continuous_bounds([w]) for w in omega])[:, :, 0]
     fig, ax = plt.subplots(figsize=(8, 5.5), dpi=110)
