@@ -18,7 +18,7 @@ from unittest import mock
 
 import numpy as np
 
-from bench.timing import busy_wait_us, machine_line
+from bench.timing import fixed_work_us, machine_line
 from controller.gait import GaitParams
 from controller.qp import available_backends, make_backend
 from controller.robot_model import ModelTerms, RobotModel
@@ -153,11 +153,13 @@ def main() -> None:
                 f"{r['error'].max():>14.2e}{int(r['failed'].sum()):>8}"
             )
     default = np.median(ticks[("TSC-QP", "daqp")])
-    floor = busy_wait_us(default, N_TICKS)
-    print(
-        f"\nmachine floor: a busy-wait of the TSC-QP/DAQP tick's median ({default:.0f} µs), "
-        f"{N_TICKS} times: p50 {np.median(floor):.1f}, p99 {np.percentile(floor, 99):.1f} µs"
-    )
+    print(f"\nmachine floor: fixed numpy work, {N_TICKS} times, as long as the TSC-QP/DAQP tick's")
+    for label, length in (("median", default), ("half median", default / 2)):
+        floor = fixed_work_us(length, N_TICKS)
+        print(
+            f"  {label} ({length:.0f} µs): p50 {np.median(floor):.1f}, "
+            f"p99 {np.percentile(floor, 99):.1f} µs"
+        )
     if "qpoases" in backends:
         print("\ntick median ratio to qpOASES (via casadi), same run:")
         for kind in ("CLF-QP", "TSC-QP"):

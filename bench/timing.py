@@ -25,22 +25,21 @@ def time_call_us(fn: Callable[[], object], repeats: int = 20000, warmup: int = 5
     return samples / 1000.0
 
 
-def busy_wait_us(duration_us: float, repeats: int = 2000) -> np.ndarray:
-    """Wall time in µs of a fixed busy-wait of `duration_us`, repeated: the tail this machine
-    adds to any workload of that length (preemption, interrupts), with no work to vary."""
-    samples = np.empty(repeats)
-    clock = time.perf_counter
-    gc.disable()
-    try:
-        for i in range(repeats):
-            start = clock()
-            end = start + duration_us * 1e-6
-            while clock() < end:
-                pass
-            samples[i] = clock() - start
-    finally:
-        gc.enable()
-    return samples * 1e6
+def fixed_work_us(duration_us: float, repeats: int = 2000) -> np.ndarray:
+    """Wall time in µs of one fixed piece of work about `duration_us` long (small-matrix numpy
+    products, as a controller tick is made of), repeated: the tail this machine adds to a
+    workload of that length with nothing in it to vary. A busy-wait would understate it: a
+    preemption inside the wait is absorbed, only one across its end shows."""
+    a, b = np.full((8, 8), 0.5), np.full((8, 4), 0.25)
+
+    def work(n: int) -> None:
+        for _ in range(n):
+            (a @ b) @ b.T + a
+
+    probe = 200
+    per_product_us = float(np.median(time_call_us(lambda: work(probe), 50, 10))) / probe
+    n = max(1, round(duration_us / per_product_us))
+    return time_call_us(lambda: work(n), repeats, 50)
 
 
 def machine_line() -> str:
