@@ -81,7 +81,8 @@ def test_candump_agrees_with_the_hil_log_frame_for_frame(
     """Each sender's frames match one for one and in order. Across senders the kernel promises
     no single order: a vcan frame is handed to each listening socket in turn (the latest opened
     first), so with two CPUs the rig can read a command, answer it, and have candump see the
-    answer before candump's own copy of the command. That was seen once in some 300 000 frames."""
+    answer before candump's own copy of the command (seen at one frame of ~50 000, in 2 of ~8
+    runs)."""
     _, hil_log, dump = walk
     ours = _frames(hil_log, {})
     theirs = _frames(dump, {v: k for k, v in CHANNELS.items()})
