@@ -1,7 +1,8 @@
 """Telemetry of real runs: a recorder in its own process receives every message of a 10 s
 lock-step run and the MCAP file reads back with the mcap library, schemas included; killing a
 subscriber mid-run changes nothing in the run; a recorder killed hard leaves a readable file;
-undecodable payloads are counted and reported once per key."""
+undecodable payloads are counted and reported once per key; a subscriber started before the
+node listens joins at once."""
 
 import json
 import signal
@@ -176,3 +177,23 @@ def test_echo_stats_and_live_view_follow_a_run() -> None:
     stats_rows = {line.split()[0]: line.split() for line in out["stats"].splitlines()[1:]}
     assert int(stats_rows["hil/rabbit/joints/command"][1]) > 1000
     assert "forwarded" in out["live"] and " on 7 channels" in out["live"]
+
+
+def test_a_subscriber_started_before_the_node_listens_joins_at_once() -> None:
+    """Zenoh's default retry schedule (tries at 1, 3, 7 s) would leave a subscriber opened 3.5 s
+    before the node listens deaf until 7 s; with `CONNECT_RETRY` it joins within ~0.2 s."""
+    endpoint = f"tcp/127.0.0.1:{_free_port()}"
+    subscription = Subscription([endpoint])
+    try:
+        time.sleep(3.5)
+        node = open_session([endpoint], [])
+        try:
+            publisher = node.declare_publisher("hil/test/joints/command")
+            started = time.monotonic()
+            while not publisher.matching_status.matching:  # type: ignore[attr-defined]
+                assert time.monotonic() - started < 2.0, "the subscriber did not join within 2 s"
+                time.sleep(0.01)
+        finally:
+            node.close()  # type: ignore[no-untyped-call]
+    finally:
+        subscription.close()

@@ -31,12 +31,19 @@ class TelemetryConfig(BaseModel):
     (set by `hil run --record`, so that the recording starts with the run)."""
 
 
+CONNECT_RETRY = "{period_init_ms: 100, period_max_ms: 200, period_increase_factor: 2}"
+"""How often to retry an endpoint that does not answer yet. Zenoh's default waits 1, 2, 4 s...
+between tries: a subscriber started before a run then joined it seconds late (seen: a 2 s run's
+last 0.9 s only)."""
+
+
 def zenoh_config(listen: list[str], connect: list[str]) -> zenoh.Config:
     config = zenoh.Config()
     config.insert_json5("mode", '"peer"')
     config.insert_json5("scouting/multicast/enabled", "false")
     config.insert_json5("listen/endpoints", json.dumps(listen))
     config.insert_json5("connect/endpoints", json.dumps(connect))
+    config.insert_json5("connect/retry", CONNECT_RETRY)
     return config
 
 
