@@ -19,7 +19,9 @@ from mcap.reader import make_reader
 from hil.experiment import Experiment
 from hil.session import HilSession
 from hil.telemetry.config import TelemetryConfig, open_session
+from hil.telemetry.publisher import TelemetryPublisher
 from hil.telemetry.record import read_recording
+from hil.telemetry.schema import JOINTS
 from hil.telemetry.subscribe import Subscription
 from hil.walk_run import WalkConfig
 
@@ -186,14 +188,11 @@ def test_a_subscriber_started_before_the_node_listens_joins_at_once() -> None:
     subscription = Subscription([endpoint])
     try:
         time.sleep(3.5)
-        node = open_session([endpoint], [])
+        config = TelemetryConfig(listen={"controller": endpoint})
+        node = TelemetryPublisher(config, "test", "controller", (JOINTS,), {}, block=False)
         try:
-            publisher = node.declare_publisher("hil/test/joints/command")
-            started = time.monotonic()
-            while not publisher.matching_status.matching:  # type: ignore[attr-defined]
-                assert time.monotonic() - started < 2.0, "the subscriber did not join within 2 s"
-                time.sleep(0.01)
+            node.wait_for_subscribers(2.0)  # HilTimeout if the subscriber has not joined
         finally:
-            node.close()  # type: ignore[no-untyped-call]
+            node.close()
     finally:
         subscription.close()
