@@ -11,7 +11,6 @@ from pathlib import Path
 import numpy as np
 
 from bench.timing import machine_line
-from controller.gait import GaitParams
 from hil.direct import run_direct
 from hil.walk_run import Push, WalkConfig, WalkLog
 from hil.wiring import Wiring, load_wiring
@@ -21,9 +20,8 @@ SPEEDS = (0.0, 0.25, 0.5, 0.75, 1.0, -0.25)
 SWEEP_S = 20.0
 PUSH_AT_S = 6.0
 PUSH_RUN_S = 11.0
-PEAKS_NM = (90.0, 100.0, 120.0, 150.0)
-FAST_GAIT = GaitParams(acceleration_m_s2=0.2, max_step_length_m=0.55)
-"""Settings for 1.0 m/s: a gentler ramp (at 0.5 m/s² the speed overshoots), longer steps."""
+PEAKS_NM = (60.0, 70.0, 80.0, 90.0, 100.0)
+"""Peak torques for the 1.0 m/s table: the catalog's RABBIT-HD50 has 90 N·m."""
 
 
 def sweep(controller: str) -> None:
@@ -61,17 +59,14 @@ def swing_hip_torque_nm(log: WalkLog, wiring: Wiring) -> float:
 
 
 def fast_walking(controller: str) -> None:
-    """1.0 m/s against the actuator's peak torque (the catalog's RABBIT-HD50 has 90 N·m)."""
+    """1.0 m/s against the actuator's peak torque: how much margin the default gait has."""
     print(
-        f"\n{controller.upper()}-QP at 1.0 m/s, {SWEEP_S:.0f} s, ramp 0.2 m/s², steps ≤ 0.55 m, "
-        "against the actuator's peak torque"
+        f"\n{controller.upper()}-QP at 1.0 m/s, {SWEEP_S:.0f} s, against the actuator's peak torque"
     )
     print(f"{'peak N·m':>9}{'result':>22}{'mean m/s':>10}{'swing hip |τ| p50':>19}{'binds %':>8}")
     for peak in PEAKS_NM:
         wiring = WIRING.with_peak_torque(peak)
-        config = WalkConfig(
-            controller=controller, speed_m_s=1.0, duration_s=SWEEP_S, gait=FAST_GAIT
-        )  # type: ignore[arg-type]
+        config = WalkConfig(controller=controller, speed_m_s=1.0, duration_s=SWEEP_S)  # type: ignore[arg-type]
         log = run_direct(wiring.description, wiring, config)
         result = f"fell at {log.fall_time_s:.1f} s" if log.fall_reason else "walked"
         print(

@@ -4,9 +4,12 @@ Each step lasts T (single support only). With s = (t − t_step)/T:
 
 - COM height → z0, torso pitch → a constant.
 - Swing foot relative to the stance foot, horizontal: from where it was at the start of the
-  step to the H-LIP target u, x_d(s) = x0 + (u − x0) b(s), b a degree-5 Bézier with zero slope and
-  curvature at both ends. u is recomputed every tick from the LIP prediction of the pre-impact
-  COM state; its own rate of change is not fed forward.
+  step to the H-LIP target u, x_d(s) = x0 + (u − x0) b(s), b the degree-5 Bézier
+  [0, 0, e, 1 − e, 1, 1] (e = `swing_x_ease`): zero slope at both ends, curvature 20 e. e = 0 is
+  the smooth step, whose peak acceleration is 5.77 (u − x0)/T²; e = 0.14 lowers it to 4.83 (the
+  least a rest-to-rest move can have is 4, bang-bang), and that peak is what the swing hip pays
+  for at speed. u is recomputed every tick from the LIP prediction of the pre-impact COM state;
+  its own rate of change is not fed forward.
 - Swing foot height: a degree-5 Bézier lift and strike, zero with zero velocity at s = 0,
   about `swing_height_m` at mid-step, and zero again at s = 1 while still descending at
   `touchdown_velocity_m_s`, so the foot strikes the ground at the planned end of the step (the
@@ -40,26 +43,26 @@ from controller.hlip import Hlip
 from controller.robot_model import ModelTerms
 from controller.trajectories import Bezier, Desired, constant
 
-_SMOOTH_STEP = Bezier([0.0, 0.0, 0.0, 1.0, 1.0, 1.0])
-
 
 class GaitParams(BaseModel):
     """Gait settings (validated; part of an experiment file)."""
 
     model_config = ConfigDict(extra="forbid", frozen=True)
 
-    com_height_m: float = Field(0.68, gt=0.2, lt=1.5)
-    torso_pitch_rad: float = Field(0.05, ge=-0.5, le=0.5)
-    step_duration_s: float = Field(0.4, gt=0.1, lt=2.0)
-    swing_height_m: float = Field(0.07, gt=0.0, lt=0.3)
-    touchdown_velocity_m_s: float = Field(0.15, ge=0.0, lt=2.0)
-    max_step_length_m: float = Field(0.42, gt=0.0)
+    com_height_m: float = Field(0.64, gt=0.2, lt=1.5)
+    torso_pitch_rad: float = Field(0.22, ge=-0.5, le=0.5)
+    step_duration_s: float = Field(0.42, gt=0.1, lt=2.0)
+    swing_height_m: float = Field(0.08, gt=0.0, lt=0.3)
+    swing_x_ease: float = Field(0.14, ge=0.0, le=0.5)
+    """Inner coefficient e of the swing foot's horizontal Bézier [0, 0, e, 1 − e, 1, 1]."""
+    touchdown_velocity_m_s: float = Field(0.28, ge=0.0, lt=2.0)
+    max_step_length_m: float = Field(0.62, gt=0.0)
     acceleration_m_s2: float = Field(0.5, gt=0.0, description="limit on the commanded speed")
-    touchdown_guard: float = Field(0.5, gt=0.0, lt=1.0)
+    touchdown_guard: float = Field(0.7, gt=0.0, lt=1.0)
     max_step_fraction: float = Field(1.2, ge=1.0, le=2.0)
-    step_to_step_poles: tuple[float, float] = (0.0, 0.0)
-    speed_integral_gain: float = Field(0.5, ge=0.0, le=2.0)
-    speed_correction_limit_m_s: float = Field(0.6, ge=0.0)
+    step_to_step_poles: tuple[float, float] = (0.12, 0.12)
+    speed_integral_gain: float = Field(0.4, ge=0.0, le=2.0)
+    speed_correction_limit_m_s: float = Field(0.7, ge=0.0)
     lip_point: Literal["torso", "com"] = "torso"
     """Whose horizontal state the H-LIP law reads: the torso frame's or the whole-body COM's."""
 
@@ -108,6 +111,8 @@ class GaitPlanner:
         strike = params.touchdown_velocity_m_s * params.step_duration_s / 5.0
         peak = 1.6 * params.swing_height_m  # the mid-step value of [0, 0, a, a, ~0, 0] is a·0.625
         self._lift = Bezier([0.0, 0.0, peak, peak, strike, 0.0])
+        ease = params.swing_x_ease
+        self._advance = Bezier([0.0, 0.0, ease, 1.0 - ease, 1.0, 1.0])
         self._held = {  # constant set points, built once (read-only arrays)
             "com_height": constant([params.com_height_m]),
             "torso_pitch": constant([params.torso_pitch_rad]),
@@ -218,7 +223,7 @@ class GaitPlanner:
         longest = params.max_step_length_m
         state.target_m = min(max(target, -longest), longest)
         rate = 1.0 / params.step_duration_s
-        b, db, ddb = _SMOOTH_STEP(s)
+        b, db, ddb = self._advance(s)
         span = state.target_m - state.swing_start_x_m
         if s <= 1.0:
             lift, dlift, ddlift = self._lift(s)

@@ -9,7 +9,7 @@ import pytest
 from controller.gait import GaitParams, GaitPlanner
 from controller.hlip import Hlip
 from hil.direct import run_direct
-from hil.walk_run import WalkConfig, WalkLog
+from hil.walk_run import Push, WalkConfig, WalkLog
 from hil.wiring import load_wiring
 
 WIRING = load_wiring(Path(__file__).parents[1] / "configs/robots/rabbit_wiring.yaml")
@@ -85,26 +85,39 @@ def test_steps_in_place(controller: str) -> None:
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("speed", [0.75, -0.25])
+@pytest.mark.parametrize("speed", [0.25, 0.75, 1.0, -0.25])
 @pytest.mark.parametrize("controller", ["clf", "tsc"])
-def test_walks_20_s_fast_and_backward_at_the_commanded_speed(controller: str, speed: float) -> None:
-    """With the LIP state read from the torso (`lip_point`); from the whole-body COM both
-    controllers fell at 0.75 m/s and the TSC-QP backward (the step target swung with the legs).
-    Within 15% of the command: the CLF-QP walks backward at −0.215 m/s for −0.25 (seen here)."""
+def test_walks_20_s_at_each_speed_of_the_sweep(controller: str, speed: float) -> None:
+    """On the catalog's 90 N·m actuator, with the default gait (docs/controllers.md: the low COM,
+    the eased swing and the forward torso are what make 1.0 m/s fit the actuator). Backward
+    within 10%: the CLF-QP walks at −0.237 m/s for −0.25 (seen here)."""
     config = WalkConfig(controller=controller, speed_m_s=speed, duration_s=20.0)  # type: ignore[arg-type]
-    _check_walk(run_direct(WIRING.description, WIRING, config), speed, rel=0.15)
+    _check_walk(
+        run_direct(WIRING.description, WIRING, config), speed, rel=0.1 if speed < 0 else 0.05
+    )
 
 
-@pytest.mark.slow
+@pytest.mark.parametrize("force_n", [60.0, -60.0])
 @pytest.mark.parametrize("controller", ["clf", "tsc"])
-def test_walks_20_s_at_1_m_s_on_a_stronger_actuator(controller: str) -> None:
-    """1.0 m/s asks more of the actuator than RABBIT-HD50's 90 N·m peak (docs/controllers.md):
-    once at speed, the swing hip alone needs ~90 N·m at its median tick. On a 150 N·m variant,
-    with the ramp at 0.2 m/s² (at 0.5 the speed overshoots) and steps up to 0.55 m, both
-    controllers walk 1.0 m/s. Seen with the catalog's 90 N·m and these settings: TSC-QP fell at
-    8.5 s, CLF-QP walked at 0.69 m/s; at 100 N·m both fell (16.9 s, 9.3 s)."""
-    wiring = WIRING.with_peak_torque(150.0)
-    gait = GaitParams(acceleration_m_s2=0.2, max_step_length_m=0.55)
-    config = WalkConfig(controller=controller, speed_m_s=1.0, duration_s=20.0, gait=gait)  # type: ignore[arg-type]
-    log = run_direct(wiring.description, wiring, config)
-    _check_walk(log, 1.0)
+def test_recovers_a_60_n_push_at_mid_step(controller: str, force_n: float) -> None:
+    """A 0.1 s horizontal push on the torso in the middle of a step, at 0.5 m/s: no fall, and
+    back to the commanded speed 5 s later (seen here: within 5% after 4-5 s; the speed
+    correction takes a few steps to unwind)."""
+    probe = run_direct(
+        WIRING.description,
+        WIRING,
+        WalkConfig(controller=controller, speed_m_s=0.5, duration_s=6.0),  # type: ignore[arg-type]
+    )
+    last = probe.events[-1]
+    push_at = last.time_s + 0.5 * GaitParams().step_duration_s
+    config = WalkConfig(
+        controller=controller,  # type: ignore[arg-type]
+        speed_m_s=0.5,
+        duration_s=push_at + 8.0,
+        pushes=[Push(time_s=push_at, force_n=force_n, duration_s=0.1)],
+    )
+    log = run_direct(WIRING.description, WIRING, config)
+    assert log.fall_reason is None, f"fell at {log.fall_time_s} s: {log.fall_reason}"
+    after = log.time_s > push_at + 5.0
+    speed = np.diff(log.com_x_m[after][[0, -1]])[0] / np.ptp(log.time_s[after])
+    assert speed == pytest.approx(0.5, rel=0.1)
