@@ -1,6 +1,6 @@
-"""The walking report: speed sweep, 1.0 m/s against the actuator's peak torque, push recovery
-and the direct loop's real-time factor, for both controllers (simulated time; wall time only
-for the real-time factor and tick times).
+"""The walking report: speed sweep, 1.0 m/s against the actuator's peak torque and with one
+gait setting changed, push recovery and the direct loop's real-time factor, for both
+controllers (simulated time; wall time only for the real-time factor and tick times).
 
 Run: ./dev.sh bench   (or .venv/bin/python -m bench.bench_walking)
 """
@@ -11,6 +11,7 @@ from pathlib import Path
 import numpy as np
 
 from bench.timing import machine_line
+from controller.gait import GaitParams
 from hil.direct import run_direct
 from hil.walk_run import Push, WalkConfig, WalkLog
 from hil.wiring import Wiring, load_wiring
@@ -22,6 +23,18 @@ PUSH_AT_S = 6.0
 PUSH_RUN_S = 11.0
 PEAKS_NM = (60.0, 70.0, 80.0, 90.0, 100.0)
 """Peak torques for the 1.0 m/s table: the catalog's RABBIT-HD50 has 90 N·m."""
+CHANGES: tuple[dict[str, object], ...] = (
+    {},
+    {"com_height_m": 0.68},
+    {"swing_x_ease": 0.0},
+    {"torso_pitch_rad": 0.05},
+    {"max_step_length_m": 0.42},
+    {"step_to_step_poles": (0.0, 0.0)},
+    {"step_duration_s": 0.4},
+    {"swing_height_m": 0.07},
+)
+"""One default gait setting changed at a time, for the 1.0 m/s sensitivity table (the first
+five are the settings of the gait before 2026-12-14, under which 1.0 m/s fell)."""
 
 
 def sweep(controller: str) -> None:
@@ -76,6 +89,22 @@ def fast_walking(controller: str) -> None:
         )
 
 
+def sensitivity(controller: str) -> None:
+    """1.0 m/s on the catalog actuator with one gait setting changed: which ones the speed needs."""
+    print(f"\n{controller.upper()}-QP at 1.0 m/s, {SWEEP_S:.0f} s, one gait setting changed")
+    print(f"{'setting':>32}{'result':>22}{'mean m/s':>10}{'swing hip |τ| p50':>19}")
+    for change in CHANGES:
+        gait = GaitParams().model_copy(update=change)
+        config = WalkConfig(controller=controller, speed_m_s=1.0, duration_s=SWEEP_S, gait=gait)  # type: ignore[arg-type]
+        log = run_direct(WIRING.description, WIRING, config)
+        result = f"fell at {log.fall_time_s:.1f} s" if log.fall_reason else "walked"
+        label = ", ".join(f"{k} {v}" for k, v in change.items()) or "default gait"
+        print(
+            f"{label:>32}{result:>22}{log.mean_speed_m_s():>10.3f}"
+            f"{swing_hip_torque_nm(log, WIRING):>19.1f}"
+        )
+
+
 def recovers(controller: str, force_n: float) -> bool:
     config = WalkConfig(
         controller=controller,
@@ -116,6 +145,8 @@ def main() -> None:
         sweep(controller)
     for controller in ("clf", "tsc"):
         fast_walking(controller)
+    for controller in ("clf", "tsc"):
+        sensitivity(controller)
     print(f"\npush recovery at 0.5 m/s: 0.1 s horizontal push on the torso at t = {PUSH_AT_S} s")
     for controller in ("clf", "tsc"):
         forward, backward = largest_push(controller, 1.0), largest_push(controller, -1.0)
