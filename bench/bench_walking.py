@@ -33,8 +33,8 @@ CHANGES: tuple[dict[str, object], ...] = (
     {"step_duration_s": 0.4},
     {"swing_height_m": 0.07},
 )
-"""One default gait setting changed at a time, for the 1.0 m/s sensitivity table (the first
-five are the settings of the gait before 2026-12-14, under which 1.0 m/s fell)."""
+"""One default gait setting changed at a time, for the 1.0 m/s sensitivity table: each back to
+its value in the default gait before 2026-12-14, under which 1.0 m/s fell."""
 
 
 def sweep(controller: str) -> None:

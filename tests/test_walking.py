@@ -56,6 +56,26 @@ def test_swing_height_lifts_and_strikes_at_the_planned_end() -> None:
     assert peak == pytest.approx(params.swing_height_m, rel=0.05)
 
 
+@pytest.mark.parametrize(("ease", "peak"), [(0.0, 5.77), (0.14, 4.83)])
+def test_swing_advances_from_rest_to_rest_with_the_eased_peak_acceleration(
+    ease: float, peak: float
+) -> None:
+    planner = GaitPlanner(
+        GaitParams(swing_x_ease=ease), {"left": "left_foot", "right": "right_foot"}, "imu"
+    )
+    (b0, db0, ddb0), (b1, db1, ddb1) = planner._advance(0.0), planner._advance(1.0)
+    assert (b0[0], db0[0], b1[0]) == (0.0, 0.0, pytest.approx(1.0))
+    assert db1[0] == pytest.approx(0.0, abs=1e-12)
+    assert (ddb0[0], ddb1[0]) == (pytest.approx(20 * ease), pytest.approx(-20 * ease))
+    accelerations = [abs(planner._advance(s)[2][0]) for s in np.linspace(0, 1, 2001)]
+    assert max(accelerations) == pytest.approx(peak, abs=0.01)
+
+
+def test_gait_settings_out_of_range_are_refused() -> None:
+    with pytest.raises(ValueError, match="swing_x_ease"):
+        GaitParams(swing_x_ease=0.7)
+
+
 def _check_walk(log: WalkLog, speed: float, rel: float = 0.05) -> None:
     assert log.fall_reason is None, f"fell at {log.fall_time_s} s: {log.fall_reason}"
     assert log.time_s[-1] == pytest.approx(log.config.duration_s - log.config.dt_s)
