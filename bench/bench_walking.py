@@ -37,6 +37,10 @@ CHANGES: tuple[dict[str, object], ...] = (
 its value in the default gait before 2026-12-14, under which 1.0 m/s fell."""
 
 
+def outcome(log: WalkLog) -> str:
+    return f"fell at {log.fall_time_s:.1f} s" if log.fall_reason else "walked"
+
+
 def sweep(controller: str) -> None:
     print(f"\n{controller.upper()}-QP speed sweep, {SWEEP_S:.0f} s each")
     print(
@@ -52,9 +56,8 @@ def sweep(controller: str) -> None:
         )  # type: ignore[arg-type]
         wall = time.perf_counter() - started
         rms = log.tracking_rms()
-        result = f"fell at {log.fall_time_s:.1f} s" if log.fall_reason else "walked"
         print(
-            f"{speed:>8.2f}{result:>22}{log.mean_speed_m_s():>10.3f}"
+            f"{speed:>8.2f}{outcome(log):>22}{log.mean_speed_m_s():>10.3f}"
             f"{1e3 * rms['com_height']:>10.1f}"
             f"{1e3 * rms['torso_pitch']:>11.1f}{1e3 * rms['swing_foot_x']:>10.1f}"
             f"{1e3 * rms['swing_foot_z']:>10.1f}{100 * log.envelope_binding_fraction():>8.1f}"
@@ -71,38 +74,39 @@ def swing_hip_torque_nm(log: WalkLog, wiring: Wiring) -> float:
     return float(np.median(np.abs(log.torque_nm[walking][np.arange(swing.size), swing])))
 
 
-def fast_walking(controller: str) -> None:
-    """1.0 m/s against the actuator's peak torque: how much margin the default gait has."""
-    print(
-        f"\n{controller.upper()}-QP at 1.0 m/s, {SWEEP_S:.0f} s, against the actuator's peak torque"
-    )
-    print(f"{'peak N·m':>9}{'result':>22}{'mean m/s':>10}{'swing hip |τ| p50':>19}{'binds %':>8}")
-    for peak in PEAKS_NM:
-        wiring = WIRING.with_peak_torque(peak)
-        config = WalkConfig(controller=controller, speed_m_s=1.0, duration_s=SWEEP_S)  # type: ignore[arg-type]
+def one_metre_per_second(
+    controller: str, title: str, cases: list[tuple[str, Wiring, GaitParams]]
+) -> None:
+    """1.0 m/s for each (label, wiring, gait): the outcome, speed, swing-hip torque, binding."""
+    print(f"\n{controller.upper()}-QP at 1.0 m/s, {SWEEP_S:.0f} s, {title}")
+    print(f"{'':>32}{'result':>22}{'mean m/s':>10}{'swing hip |τ| p50':>19}{'binds %':>8}")
+    for label, wiring, gait in cases:
+        config = WalkConfig(controller=controller, speed_m_s=1.0, duration_s=SWEEP_S, gait=gait)  # type: ignore[arg-type]
         log = run_direct(wiring.description, wiring, config)
-        result = f"fell at {log.fall_time_s:.1f} s" if log.fall_reason else "walked"
         print(
-            f"{peak:>9.0f}{result:>22}{log.mean_speed_m_s():>10.3f}"
+            f"{label:>32}{outcome(log):>22}{log.mean_speed_m_s():>10.3f}"
             f"{swing_hip_torque_nm(log, wiring):>19.1f}"
             f"{100 * log.envelope_binding_fraction():>8.1f}"
         )
 
 
+def fast_walking(controller: str) -> None:
+    """1.0 m/s against the actuator's peak torque: how much margin the default gait has."""
+    cases = [(f"peak {p:.0f} N·m", WIRING.with_peak_torque(p), GaitParams()) for p in PEAKS_NM]
+    one_metre_per_second(controller, "against the actuator's peak torque", cases)
+
+
 def sensitivity(controller: str) -> None:
     """1.0 m/s on the catalog actuator with one gait setting changed: which ones the speed needs."""
-    print(f"\n{controller.upper()}-QP at 1.0 m/s, {SWEEP_S:.0f} s, one gait setting changed")
-    print(f"{'setting':>32}{'result':>22}{'mean m/s':>10}{'swing hip |τ| p50':>19}")
-    for change in CHANGES:
-        gait = GaitParams().model_copy(update=change)
-        config = WalkConfig(controller=controller, speed_m_s=1.0, duration_s=SWEEP_S, gait=gait)  # type: ignore[arg-type]
-        log = run_direct(WIRING.description, WIRING, config)
-        result = f"fell at {log.fall_time_s:.1f} s" if log.fall_reason else "walked"
-        label = ", ".join(f"{k} {v}" for k, v in change.items()) or "default gait"
-        print(
-            f"{label:>32}{result:>22}{log.mean_speed_m_s():>10.3f}"
-            f"{swing_hip_torque_nm(log, WIRING):>19.1f}"
+    cases = [
+        (
+            ", ".join(f"{k} {v}" for k, v in c.items()) or "default gait",
+            WIRING,
+            GaitParams.model_validate(c),
         )
+        for c in CHANGES
+    ]
+    one_metre_per_second(controller, "one gait setting changed", cases)
 
 
 def recovers(controller: str, force_n: float) -> bool:
