@@ -24,14 +24,15 @@ from controller.qp import available_backends, make_backend
 from controller.robot_model import ModelTerms, RobotModel
 from controller.task import OutputQpController
 from controller.trajectories import Desired
+from controller.walk_run import WalkConfig
 from controller.walking import WalkingController
-from hil.direct import run_direct
-from hil.walk_run import WalkConfig
-from hil.walk_setup import FEET, TORSO_FRAME, joint_envelope
-from hil.wiring import load_wiring
+from hil.config.wiring import load_wiring
+from hil.rig.direct import run_direct
 
 ROOT = Path(__file__).parents[1]
 WIRING = load_wiring(ROOT / "configs/robots/rabbit_wiring.yaml")
+FEET = WIRING.description.feet
+TORSO_FRAME = WIRING.description.imu_frame
 DESCRIPTION = WIRING.description
 N_TICKS = 2000
 SETTLE_S = 2.0
@@ -86,7 +87,7 @@ def walking_qps(kind: str, backend: str) -> tuple[RobotModel, dict[str, OutputQp
     walker = WalkingController(
         RobotModel(DESCRIPTION),
         "clf" if kind == "CLF-QP" else "tsc",
-        joint_envelope(WIRING),
+        WIRING.joint_envelope(),
         GaitParams(),
         FEET,
         TORSO_FRAME,

@@ -15,10 +15,11 @@ from typing import Any
 import numpy as np
 
 from bench.timing import machine_line
-from hil.experiment import Experiment
-from hil.run_summary import distance_m, outcome
-from hil.session import HilResult, HilSession
-from hil.walk_run import WalkConfig
+from controller.walk_run import WalkConfig
+from hil.cli.summary import distance_m, outcome
+from hil.config.experiment import Experiment
+from hil.runtime.launch import HilSession
+from hil.runtime.result import HilResult
 
 
 def _us(values_s: np.ndarray) -> str:
@@ -42,7 +43,7 @@ def _run(
     held: bool = False,
     bitrate: int | None = None,
 ) -> HilResult:
-    """`bitrate`: on a timed bus (`hil.can_timing`) at that bitrate."""
+    """`bitrate`: on a timed bus (`hil.bus.timing`) at that bitrate."""
     hold_s = duration_s + 1.0 if held else WalkConfig().hold_s
     walk = WalkConfig(duration_s=duration_s, dt_s=dt_s, hold_s=hold_s)
     bus = {"kind": kind, "timing": None if bitrate is None else {"bitrate": bitrate}}
@@ -105,7 +106,7 @@ def realtime_table(duration_s: float, dt_s: float, held: bool = False) -> None:
 
 def _empty_pacer(duration_s: float, results: Any) -> None:
     """A 1 kHz loop that does nothing but keep its deadlines (sleep, then spin)."""
-    from hil.node_loops import sleep_until
+    from hil.runtime.clocks import sleep_until
 
     start, lateness, k, n = time.perf_counter(), [], 0, round(duration_s * 1000)
     skipped = 0

@@ -10,7 +10,7 @@ import numpy as np
 from bench.timing import print_table, time_call_us
 from controller.robot_description import load_robot_description
 from controller.robot_model import RobotModel
-from hil.plant import Plant
+from hil.rig.plant import Plant
 
 ROBOTS = Path(__file__).parents[1] / "configs" / "robots"
 

@@ -14,14 +14,14 @@ from typing import Any
 import numpy as np
 
 from bench.timing import machine_line
-from hil.experiment import Experiment
-from hil.session import HilSession
+from controller.walk_run import WalkConfig
+from hil.config.experiment import Experiment
+from hil.runtime.launch import HilSession
 from hil.telemetry.config import TelemetryConfig
 from hil.telemetry.nodes import CONTROLLER_TYPES
 from hil.telemetry.publisher import TelemetryPublisher
 from hil.telemetry.schema import JOINTS
 from hil.telemetry.subscribe import Subscription
-from hil.walk_run import WalkConfig
 
 
 def _free_endpoint() -> str:

@@ -12,9 +12,9 @@ import numpy as np
 
 from bench.timing import machine_line
 from controller.gait import GaitParams
-from hil.direct import run_direct
-from hil.walk_run import Push, WalkConfig, WalkLog
-from hil.wiring import Wiring, load_wiring
+from controller.walk_run import Push, WalkConfig, WalkLog
+from hil.config.wiring import Wiring, load_wiring
+from hil.rig.direct import run_direct
 
 WIRING = load_wiring(Path(__file__).parents[1] / "configs/robots/rabbit_wiring.yaml")
 SPEEDS = (0.0, 0.25, 0.5, 0.75, 1.0, -0.25)

@@ -73,6 +73,11 @@ class ComVelocity(Output):
         return OutputValue(row @ terms.v, row, terms.com_drift[self._axis : self._axis + 1])
 
 
+def pitch_rad(rotation: NDArray[np.float64]) -> float:
+    """Pitch about +y of a world-from-frame rotation: θ = atan2(R_xz, R_zz)."""
+    return float(np.arctan2(rotation[0, 2], rotation[2, 2]))
+
+
 class FramePitch(Output):
     """Pitch of a frame about the world y axis (rad), relative degree 2.
 

@@ -6,7 +6,9 @@
     actuated_joints: [left_hip, ...]  # in the order torques are given
     contact_points: [left_foot, ...]  # frames: a MuJoCo site or body, a Pinocchio frame
     contact_geoms: {left_foot: [left_foot]}   # optional: geoms whose contacts count
-    imu_frame: imu                    # where the IMU sits (site or body)
+    imu_frame: imu                    # where the IMU sits (site or body); the torso frame
+    feet: {left: left_foot, right: right_foot}   # the walking gait's feet: contact points
+    foot_ground_height_m: 0.00999     # height of a foot point resting on flat ground
 
 Validated once at load; unknown keys and a missing model file are errors.
 """
@@ -31,6 +33,11 @@ class RobotDescription(BaseModel):
     contact_points: list[str] = Field(min_length=1)
     contact_geoms: dict[str, list[str]] = Field(default_factory=dict)
     imu_frame: str
+    """Where the IMU sits; also the torso frame whose pitch the gait controls."""
+    feet: dict[str, str] = Field(default_factory=dict)
+    """The walking gait's feet (contact points), by side; empty for a robot that does not walk."""
+    foot_ground_height_m: float = Field(0.0, ge=0.0, allow_inf_nan=False)
+    """Height of a foot point (e.g. a foot sphere's centre) resting on flat ground."""
 
     @model_validator(mode="after")
     def _consistent(self) -> "RobotDescription":
@@ -39,6 +46,11 @@ class RobotDescription(BaseModel):
         unknown = set(self.contact_geoms) - set(self.contact_points)
         if unknown:
             raise ValueError(f"contact_geoms names unknown contact points {sorted(unknown)}")
+        if set(self.feet) - {"left", "right"}:
+            raise ValueError(f"feet: the sides are left and right, not {sorted(self.feet)}")
+        stray = set(self.feet.values()) - set(self.contact_points)
+        if stray:
+            raise ValueError(f"feet names frames that are not contact points: {sorted(stray)}")
         return self
 
     @property

@@ -8,7 +8,7 @@ and, for each tracked frame (contact points and the IMU frame): position, rotati
 translational and rotational Jacobians (LOCAL_WORLD_ALIGNED) and their drift terms J̇v (the
 classical acceleration at v̇ = 0); plus the centre of mass, its Jacobian and drift.
 
-Coordinates are Pinocchio's (free-flyer velocity in the base frame); `hil.state_map` converts
+Coordinates are Pinocchio's (free-flyer velocity in the base frame); `hil.rig.state_map` converts
 from MuJoCo's explicitly.
 """
 

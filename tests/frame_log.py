@@ -6,7 +6,7 @@ from pathlib import Path
 import can
 import numpy as np
 
-from hil.wiring import Wiring
+from hil.config.wiring import Wiring
 from motor_models.envelope import TorqueEnvelope
 from motor_models.protocols.mit import MitCodec, parse_special
 from motor_models.spec import MitProtocol

@@ -1,4 +1,4 @@
-"""The HIL path on a bus with physics (`hil.can_timing`): load as the frames say, overload and
+"""The HIL path on a bus with physics (`hil.bus.timing`): load as the frames say, overload and
 the replies it costs, frame loss walked through, a dead driver stopped in time, a reset driver
 re-enabled, and the same seed giving the same frame log."""
 
@@ -7,13 +7,14 @@ from pathlib import Path
 import can
 import pytest
 
-from hil.bus import BusConfig, BusTiming
-from hil.can_timing.faults import Faults
-from hil.can_timing.frame_bits import frame_bits
+from controller.walk_run import WalkConfig
+from hil.bus.ports import BusConfig, BusTiming
+from hil.bus.timing.faults import Faults
+from hil.bus.timing.frame_bits import frame_bits
+from hil.config.experiment import Experiment
 from hil.errors import ConfigError
-from hil.experiment import Experiment
-from hil.session import HilResult, HilSession
-from hil.walk_run import WalkConfig
+from hil.runtime.launch import HilSession
+from hil.runtime.result import HilResult
 from motor_models.protocols.mit import MitSpecial
 
 ONE_BUS = Path(__file__).parents[1] / "configs/robots/rabbit_wiring_one_bus.yaml"

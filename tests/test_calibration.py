@@ -9,7 +9,8 @@ from click.testing import CliRunner
 from frame_log import TOLERANCE_NM, command_excess_nm
 from rabbit_wiring import wiring_with_motor_file
 
-from hil.bus import BusConfig, BusPort, open_ports
+from controller.walk_run import WalkConfig
+from hil.bus.ports import BusConfig, BusPort, open_ports
 from hil.calibration.dyno import BenchFaults, DynoBench, spread_unit
 from hil.calibration.fit import FitError, fit_envelope
 from hil.calibration.procedure import calibrate
@@ -21,9 +22,8 @@ from hil.calibration.sweep import (
     with_torque_range,
 )
 from hil.cli import cli
-from hil.experiment import Experiment
-from hil.session import HilSession
-from hil.walk_run import WalkConfig
+from hil.config.experiment import Experiment
+from hil.runtime.launch import HilSession
 from motor_models.catalog import default_catalog
 from motor_models.envelope import TorqueEnvelope
 from motor_models.protocols.mit import MitCodec, MitSpecial

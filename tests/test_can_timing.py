@@ -12,10 +12,10 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from hil.bus import free_udp_port
-from hil.can_timing.clock import SimClock
-from hil.can_timing.frame_bits import frame_bits, stuff_count
-from hil.can_timing.timed_bus import TimedBus
+from hil.bus.ports import free_udp_port
+from hil.bus.timing.clock import SimClock
+from hil.bus.timing.frame_bits import frame_bits, stuff_count
+from hil.bus.timing.timed_bus import TimedBus
 
 
 def _msg(can_id: int, data: bytes, **flags: bool) -> can.Message:

@@ -11,12 +11,14 @@ import pytest
 from controller.estimation import LegOdometry, least_squares
 from controller.robot_description import RobotDescription, load_robot_description
 from controller.robot_model import RobotModel
-from hil.plant import Measurements, Plant
-from hil.walk_setup import FEET, TORSO_FRAME, standing_pose
+from hil.rig.plant import Measurements, Plant
+from hil.rig.scenario import standing_pose
 from motor_models.errors import ConfigError, HilError
 
 ROBOTS = Path(__file__).parents[1] / "configs" / "robots"
 RABBIT = load_robot_description(ROBOTS / "rabbit.yaml")
+FEET = RABBIT.feet
+TORSO_FRAME = RABBIT.imu_frame
 BOLT = load_robot_description(ROBOTS / "bolt.yaml")
 BOLT_FEET = {"left": "FL_FOOT", "right": "FR_FOOT"}
 GROUND_HEIGHT_M = 0.01 - 1.0e-5

@@ -6,16 +6,16 @@ from pathlib import Path
 import can
 import pytest
 
-from hil.bus import BusConfig, open_ports
-from hil.controller_node import ControllerNode
+from controller.walk_run import WalkConfig
+from hil.bus.ports import BusConfig, open_ports
+from hil.config.experiment import Experiment, load_experiment
 from hil.errors import BusError, ConfigError, HilError
-from hil.experiment import Experiment, load_experiment
-from hil.motor_client import MitClient
-from hil.rig import Rig
-from hil.sensor_frames import IMU_RATE_ID
-from hil.walk_run import WalkConfig
+from hil.rig.emulator import Rig
+from hil.robot.motor_client import MitClient
+from hil.robot.node import ENABLE_RETRY_TICKS, ControllerNode
 from motor_models.frames import CanFrame
 from motor_models.protocols.mit import MitCodec, MitErrorCode, MitReply
+from motor_models.protocols.sensors import IMU_RATE_ID
 
 EXPERIMENT = Experiment(walk=WalkConfig(duration_s=1.0))
 WIRING = EXPERIMENT.load_wiring()
@@ -52,10 +52,13 @@ def test_controller_counts_driver_fault_replies() -> None:
     assert "over_temperature" in node.counters.last_error
 
 
-def test_controller_refuses_to_cycle_before_hearing_everyone() -> None:
+def test_controller_sends_no_torque_before_hearing_everyone() -> None:
+    """Until every motor and sensor is heard, a tick sends nothing but, every
+    ENABLE_RETRY_TICKS, enter-motor-mode again to the motors not heard yet."""
     node = ControllerNode(WIRING, EXPERIMENT.walk, "can0")
-    with pytest.raises(HilError, match="before every motor and sensor"):
-        node.cycle(0.0)
+    sent = [node.cycle(0.001 * k) for k in range(ENABLE_RETRY_TICKS)]
+    assert all(frames == [] for frames in sent[:-1])
+    assert sent[-1] == node.enable_frames() and len(sent[-1]) == len(WIRING.joints)
 
 
 def test_a_non_finite_torque_is_never_sent() -> None:

@@ -10,13 +10,16 @@ import time
 
 import pytest
 
-from hil.bus import open_ports
+from controller.walk_run import WalkConfig
+from hil.bus.ports import open_ports
+from hil.config.experiment import Experiment
 from hil.errors import PeerLost
-from hil.experiment import Experiment
-from hil.node_loops import RigSide
-from hil.rig import Rig
-from hil.session import HilResult, HilSession
-from hil.walk_run import WalkConfig
+from hil.rig.emulator import Rig
+from hil.rig.node import RigNode
+from hil.runtime.clocks import LockstepClock
+from hil.runtime.launch import HilSession
+from hil.runtime.loop import NodeLoop
+from hil.runtime.result import HilResult
 
 TIMEOUT_S = 0.025  # RABBIT-HD50's command timeout (MIT firmware: 25 ms)
 
@@ -32,7 +35,7 @@ def _kill_controller_after(session: HilSession, ticks: int) -> HilResult:
 
 
 def _assert_drivers_zeroed(result: HilResult) -> None:
-    assert "controller" in result.errors and "died" in result.errors["controller"]
+    assert "controller" in result.errors and "died" in result.errors["controller"].message
     rig = result.rig
     assert rig is not None
     for driver in rig.drivers:
@@ -49,7 +52,8 @@ def test_killing_the_controller_mid_walk_lockstep() -> None:
     experiment = Experiment(bus={"kind": "udp_multicast"}, walk=walk, peer_timeout_s=0.5)
     result = _kill_controller_after(HilSession(experiment), ticks=2000)
     _assert_drivers_zeroed(result)
-    assert result.rig is not None and "controller is gone" in (result.rig.error or "")
+    assert result.rig is not None and result.rig.error is not None
+    assert "controller is gone" in result.rig.error.message
     assert not result.ok
 
 
@@ -71,9 +75,10 @@ def test_a_silent_controller_is_named_by_the_rig() -> None:
     bus = experiment.bus.resolved(wiring.buses, "silent")
     ports = open_ports(bus, "rig")
     try:
-        side = RigSide(Rig(wiring, experiment.walk, "can0"), ports, stop=_NeverStop())
+        loop = NodeLoop(RigNode(Rig(wiring, experiment.walk, "can0")), ports, stop=_NeverStop())
+        clock = LockstepClock(startup_timeout_s=0.05, peer_timeout_s=0.05)
         with pytest.raises(PeerLost, match="no command for left_hip, left_knee, right_hip"):
-            side.lockstep_tick(timeout_s=0.05)
+            clock.tick(loop)
     finally:
         for port in ports.values():
             port.close()

@@ -8,12 +8,13 @@ from pathlib import Path
 import pytest
 from frame_log import TOLERANCE_NM, command_excess_nm
 
-from hil.direct import run_direct
-from hil.experiment import Experiment
-from hil.run_summary import comparison_rows, distance_m, hil_mean_speed_m_s
-from hil.session import HilResult, HilSession
-from hil.walk_run import WalkConfig, WalkLog
-from hil.wiring import Wiring
+from controller.walk_run import WalkConfig, WalkLog
+from hil.cli.summary import comparison_rows, distance_m, hil_mean_speed_m_s
+from hil.config.experiment import Experiment
+from hil.config.wiring import Wiring
+from hil.rig.direct import run_direct
+from hil.runtime.launch import HilSession
+from hil.runtime.result import HilResult
 
 SPEED_M_S = 0.5
 

@@ -5,11 +5,11 @@ from pathlib import Path
 
 from rabbit_wiring import wiring_with_motor_file
 
+from controller.walk_run import WalkConfig
 from hil.calibration.procedure import write_spec
-from hil.experiment import Experiment
-from hil.motor_client import OdriveClient, make_client
-from hil.session import HilSession
-from hil.walk_run import WalkConfig
+from hil.config.experiment import Experiment
+from hil.robot.motor_client import OdriveClient, make_client
+from hil.runtime.launch import HilSession
 from motor_models.catalog import default_catalog
 from motor_models.firmware import JointMeasurement, make_firmware
 from motor_models.spec import OdriveProtocol

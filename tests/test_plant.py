@@ -5,7 +5,7 @@ import pytest
 
 from controller.robot_description import load_robot_description
 from controller.robot_model import RobotModel
-from hil.plant import Plant
+from hil.rig.plant import Plant
 from motor_models.errors import ConfigError, HilError
 
 RABBIT = load_robot_description(Path(__file__).parents[1] / "configs/robots/rabbit.yaml")

@@ -8,8 +8,8 @@ import pytest
 
 from controller.robot_description import load_robot_description
 from controller.robot_model import RobotModel
-from hil.mujoco_model import build_mujoco_model
-from hil.state_map import StateMap
+from hil.rig.mujoco_model import build_mujoco_model
+from hil.rig.state_map import StateMap
 from motor_models.errors import ConfigError
 
 ROBOTS = Path(__file__).parents[1] / "configs" / "robots"

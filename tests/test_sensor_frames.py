@@ -8,10 +8,16 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from hil import sensor_frames as sf
-from hil.sensor_frames import ContactSample, ImuAssembler, ImuOrientation, ImuRate, ImuSample
 from motor_models.errors import ProtocolError
 from motor_models.frames import CanFrame
+from motor_models.protocols import sensors as sf
+from motor_models.protocols.sensors import (
+    ContactSample,
+    ImuAssembler,
+    ImuOrientation,
+    ImuRate,
+    ImuSample,
+)
 
 Q_STEP = 2.0**-15
 RATE_STEP = 2.0**-9

@@ -16,14 +16,14 @@ from pathlib import Path
 import numpy as np
 from mcap.reader import make_reader
 
-from hil.experiment import Experiment
-from hil.session import HilSession
+from controller.walk_run import WalkConfig
+from hil.config.experiment import Experiment
+from hil.runtime.launch import HilSession
 from hil.telemetry.config import TelemetryConfig, open_session
 from hil.telemetry.publisher import TelemetryPublisher
 from hil.telemetry.record import read_recording
 from hil.telemetry.schema import JOINTS
 from hil.telemetry.subscribe import Subscription
-from hil.walk_run import WalkConfig
 
 PER_TICK_KEYS = (
     "joints/command",

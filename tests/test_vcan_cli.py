@@ -3,7 +3,7 @@
 from click.testing import CliRunner
 
 from hil.cli import cli
-from hil.vcan_cli import kernel_has_can
+from hil.cli.vcan import kernel_has_can
 
 
 def test_up_prints_the_commands_with_a_safe_txqueuelen() -> None:

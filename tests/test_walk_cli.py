@@ -4,8 +4,7 @@ import numpy as np
 from click.testing import CliRunner
 
 from hil.cli import cli
-from hil.walk_setup import joint_envelope
-from hil.wiring import load_wiring
+from hil.config.wiring import load_wiring
 from motor_models.envelope import DirectionParams, EnvelopeParams
 
 WIRING_PATH = Path(__file__).parents[1] / "configs/robots/rabbit_wiring.yaml"
@@ -37,6 +36,6 @@ def test_joint_envelope_swaps_directions_for_reversed_joints() -> None:
     reversed_joint = type(wiring.joints[0])("left_hip", motor, "can0", 1, -1, 0.0)
     forward_joint = type(wiring.joints[0])("left_knee", motor, "can0", 2, 1, 0.0)
     rewired = type(wiring)(wiring.description, (reversed_joint, forward_joint))
-    lower, upper = joint_envelope(rewired).bounds([0.0, 0.0])
+    lower, upper = rewired.joint_envelope().bounds([0.0, 0.0])
     np.testing.assert_allclose(upper, [10.0, 20.0])  # the motor's negative side is the joint's +
     np.testing.assert_allclose(lower, [-20.0, -10.0])

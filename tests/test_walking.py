@@ -8,9 +8,9 @@ import pytest
 
 from controller.gait import GaitParams, GaitPlanner
 from controller.hlip import Hlip
-from hil.direct import run_direct
-from hil.walk_run import Push, WalkConfig, WalkLog
-from hil.wiring import load_wiring
+from controller.walk_run import Push, WalkConfig, WalkLog
+from hil.config.wiring import load_wiring
+from hil.rig.direct import run_direct
 
 WIRING = load_wiring(Path(__file__).parents[1] / "configs/robots/rabbit_wiring.yaml")
 

@@ -3,13 +3,10 @@ from pathlib import Path
 import pytest
 import yaml
 
-from hil.wiring import (
-    joint_to_motor_position,
-    joint_to_motor_torque,
-    load_wiring,
-    motor_to_joint_position,
-)
+from hil.config.wiring import load_wiring
+from motor_models import joint_frame
 from motor_models.catalog import default_catalog
+from motor_models.envelope import TorqueEnvelope
 from motor_models.errors import ConfigError
 
 ROBOTS = Path(__file__).parents[1] / "configs" / "robots"
@@ -100,6 +97,20 @@ def test_direction_and_zero_offset_round_trip(tmp_path: Path) -> None:
     document = joints()
     document["right_hip"].update(direction=-1, zero_offset_rad=0.25)
     joint = load_wiring(write(tmp_path, {"joints": document})).joints[2]
-    assert joint_to_motor_position(joint, 0.5) == pytest.approx(-0.25)
-    assert motor_to_joint_position(joint, -0.25) == pytest.approx(0.5)
-    assert joint_to_motor_torque(joint, 10.0) == -10.0
+    assert joint_frame.motor_position_rad(joint, 0.5) == pytest.approx(-0.25)
+    assert joint_frame.joint_position_rad(joint, -0.25) == pytest.approx(0.5)
+    assert joint_frame.motor_velocity_rad_s(joint, 2.0) == -2.0
+    assert joint_frame.joint_velocity_rad_s(joint, -2.0) == 2.0
+    assert joint_frame.joint_torque_nm(joint, 10.0) == -10.0
+    assert joint_frame.motor_torque_nm(joint, -10.0) == 10.0
+
+
+def test_a_reversed_joint_sees_its_motors_envelope_mirrored(tmp_path: Path) -> None:
+    document = joints()
+    document["right_hip"].update(direction=-1)
+    wiring = load_wiring(write(tmp_path, {"joints": document}))
+    lower, upper = wiring.joint_envelope().bounds([0.0, 0.0, 3.0, 0.0])
+    motor = TorqueEnvelope([wiring.joints[2].motor.envelope])
+    motor_lower, motor_upper = motor.bounds([-3.0])
+    assert upper[2] == pytest.approx(-motor_lower[0])
+    assert lower[2] == pytest.approx(-motor_upper[0])

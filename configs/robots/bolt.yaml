@@ -7,3 +7,4 @@ add_free_flyer: true
 actuated_joints: [FL_HAA, FL_HFE, FL_KFE, FR_HAA, FR_HFE, FR_KFE]
 contact_points: [FL_FOOT, FR_FOOT]
 imu_frame: base_link
+feet: {left: FL_FOOT, right: FR_FOOT}

@@ -8,3 +8,7 @@ contact_geoms:
   left_foot: [left_foot]
   right_foot: [right_foot]
 imu_frame: imu
+feet: {left: left_foot, right: right_foot}
+# The 1 cm foot spheres' centres at rest: radius 0.01 m less the 9-10 µm they sink into the
+# ground under the robot's weight (measured with both feet down, gantry holding, joint PD).
+foot_ground_height_m: 0.00999

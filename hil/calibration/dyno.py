@@ -21,7 +21,7 @@ import random
 import struct
 from dataclasses import dataclass
 
-from hil.bus import BusPort
+from hil.bus.ports import BusPort
 from hil.errors import HilError
 from motor_models.envelope import DirectionParams, EnvelopeParams
 from motor_models.firmware import JointMeasurement, make_firmware

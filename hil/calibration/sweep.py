@@ -15,7 +15,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from hil.bus import BusPort
+from hil.bus.ports import BusPort
 from hil.calibration.dyno import DYNO_STATUS_ID, decode_status, set_speed_frame
 from hil.errors import HilError
 from motor_models.frames import CanFrame

@@ -11,7 +11,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 
-from hil.can_timing.load import BusLoad
+from hil.bus.timing.load import BusLoad
 
 
 def plot_buses(

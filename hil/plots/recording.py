@@ -6,9 +6,9 @@ from pathlib import Path
 
 import numpy as np
 
+from controller.walk_run import WalkConfig, WalkLog
 from hil.plots.walking import plot_outputs, plot_torques
 from hil.telemetry.record import Recording
-from hil.walk_run import WalkConfig, WalkLog
 
 STANDING = 255
 

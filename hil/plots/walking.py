@@ -10,8 +10,8 @@ import matplotlib.pyplot as plt
 import numpy as np
 from matplotlib.figure import Figure
 
+from controller.walk_run import WalkLog
 from controller.walking import OUTPUT_NAMES
-from hil.walk_run import WalkLog
 
 _UNITS = {"com_height": "m", "torso_pitch": "rad", "swing_foot_x": "m", "swing_foot_z": "m"}
 _JOINTS = ("left hip", "left knee", "right hip", "right knee")

@@ -9,13 +9,17 @@ up before the loop: the first put after declaring is ~100x slower than the rest.
 import json
 import time
 from collections.abc import Mapping
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import zenoh
 
 from hil.errors import HilTimeout
 from hil.telemetry.config import TelemetryConfig, open_session
 from hil.telemetry.schema import MessageType, encode
+
+if TYPE_CHECKING:
+    from hil.config.experiment import Experiment
+    from hil.config.wiring import Wiring
 
 WARMUP_PUTS = 20
 
@@ -84,3 +88,30 @@ class TelemetryPublisher:
 
     def close(self) -> None:
         self.session.close()  # type: ignore[no-untyped-call]
+
+
+def node_publisher(
+    experiment: "Experiment",
+    wiring: "Wiring",
+    role: str,
+    types: tuple[MessageType, ...],
+    run_id: str,
+) -> TelemetryPublisher | None:
+    """A node's publisher for an experiment (None with telemetry off); its metadata (run id,
+    mode, joints, buses, contact points, the experiment) is what the info queryable answers."""
+    config = experiment.telemetry
+    if not config.enabled:
+        return None
+    metadata = {
+        "run_id": run_id,
+        "mode": experiment.mode,
+        "joints": list(wiring.description.actuated_joints),
+        "buses": list(wiring.buses),
+        "contact_points": list(wiring.description.contact_points),
+        "experiment": experiment.model_dump(mode="json"),
+    }
+    robot = config.robot or wiring.description.name
+    block = config.congestion == "block" or (
+        config.congestion == "auto" and experiment.mode == "lockstep"
+    )
+    return TelemetryPublisher(config, robot, role, types, metadata, block)

@@ -3,6 +3,7 @@ nodes publish their first message, stopped after they have finished. A slow or d
 cannot stall a real-time loop (its publishers drop); in lock-step the nodes wait for it."""
 
 import multiprocessing as mp
+import os
 import time
 from dataclasses import dataclass
 from multiprocessing.process import BaseProcess
@@ -27,10 +28,14 @@ class RecordingSummary:
     """Ctrl-C reached the recorder: the file is complete up to then."""
 
 
-def _recorder_main(path: str, connect: list[str], ready: Any, stop: Any, results: Any) -> None:
+def _recorder_main(
+    path: str, connect: list[str], ready: Any, stop: Any, results: Any, parent_pid: int
+) -> None:
+    from hil.runtime.lifetime import die_with_parent
     from hil.telemetry.record import record
     from hil.telemetry.subscribe import Subscription
 
+    die_with_parent(parent_pid)  # a killed `hil run` takes its recorder along (file finished)
     try:
         subscription = Subscription(connect)
         ready.set()
@@ -62,7 +67,7 @@ class RecorderProcess:
         self.process: BaseProcess = context.Process(
             target=_recorder_main,
             name="hil-recorder",
-            args=(str(path), connect, self._ready, self._stop, self._results),
+            args=(str(path), connect, self._ready, self._stop, self._results, os.getpid()),
         )
 
     def start(self) -> None:

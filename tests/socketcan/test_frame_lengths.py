@@ -15,7 +15,7 @@ from collections import defaultdict
 import can
 import pytest
 
-from hil.can_timing.frame_bits import frame_bits
+from hil.bus.timing.frame_bits import frame_bits
 
 pytestmark = pytest.mark.socketcan
 COPIES = 20

@@ -10,11 +10,12 @@ from pathlib import Path
 import can
 import pytest
 
-from hil.bus import BusConfig, open_ports
+from controller.walk_run import WalkConfig
+from hil.bus.ports import BusConfig, open_ports
+from hil.config.experiment import Experiment
 from hil.errors import BusError
-from hil.experiment import Experiment
-from hil.session import HilResult, HilSession
-from hil.walk_run import WalkConfig
+from hil.runtime.launch import HilSession
+from hil.runtime.result import HilResult
 from motor_models.frames import CanFrame
 from motor_models.protocols.mit import MitSpecial
 

@@ -1,0 +1,1 @@
+"""CAN buses: python-can ports, the receiver, CAN logs, bus timing."""

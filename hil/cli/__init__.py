@@ -1,0 +1,43 @@
+"""The `hil` command. Library errors (HilError) become a one-line message and exit code 1."""
+
+import click
+
+from hil.cli.calibrate import calibrate_command
+from hil.cli.motors import motors
+from hil.cli.run import run
+from hil.cli.telemetry import telemetry
+from hil.cli.vcan import vcan
+from hil.cli.walk import walk
+from motor_models.errors import HilError
+
+
+@click.group(context_settings={"help_option_names": ["-h", "--help"]})
+@click.version_option(package_name="qp-hil")
+def cli() -> None:
+    """Hardware-in-the-loop stack for QP-controlled legged robots."""
+
+
+cli.add_command(run)
+cli.add_command(telemetry)
+cli.add_command(vcan)
+cli.add_command(motors)
+cli.add_command(calibrate_command)
+cli.add_command(walk)
+
+
+def main() -> None:
+    """Console-script entry point."""
+    try:
+        cli(standalone_mode=False)
+    except click.exceptions.Abort:
+        click.echo("aborted", err=True)
+        raise SystemExit(130) from None
+    except click.ClickException as exc:
+        exc.show()
+        raise SystemExit(exc.exit_code) from None
+    except HilError as exc:
+        click.echo(f"error: {exc}", err=True)
+        raise SystemExit(1) from None
+
+
+__all__ = ["cli", "main"]

@@ -1,0 +1,158 @@
+"""`hil calibrate MOTOR`: identify one motor's torque-speed envelope over CAN and write a
+calibration file the wiring can point a joint at."""
+
+import sys
+from pathlib import Path
+
+import click
+
+from hil.bus.ports import BusConfig, open_ports
+from hil.calibration.dyno import DynoBench, spread_unit
+from hil.calibration.procedure import CalibrationReport, calibrate
+from hil.calibration.sweep import BenchClient, default_plan, with_torque_range
+from hil.cli.motors import resolve_motor
+from motor_models.catalog import default_catalog
+from motor_models.envelope import EnvelopeParams
+from motor_models.spec import load_motor_spec
+
+
+@click.command("calibrate")
+@click.argument("motor")
+@click.option(
+    "-o",
+    "--output",
+    type=click.Path(dir_okay=False, path_type=Path),
+    required=True,
+    help="The calibration file to write (the catalog's motor schema).",
+)
+@click.option(
+    "--plot",
+    "plot_path",
+    type=click.Path(dir_okay=False, path_type=Path),
+    help="PNG of the samples against the fitted and datasheet envelopes.",
+)
+@click.option("--can-id", type=int, default=1, show_default=True)
+@click.option("--serial", default="bench-unit", show_default=True, help="Unit serial number.")
+@click.option(
+    "--torque-range",
+    "torque_range_nm",
+    type=float,
+    help="MIT torque range the driver is set to for calibration, N·m "
+    "[default: the catalog's]; it must exceed the peak to measure the peak.",
+)
+@click.option(
+    "--speeds", "n_speeds", type=int, default=40, show_default=True, help="Speeds per direction."
+)
+@click.option(
+    "--max-speed",
+    "max_speed_rad_s",
+    type=float,
+    help="Speed ceiling, rad/s [default: 1.5x the datasheet no-load speed].",
+)
+@click.option(
+    "--bench-spread",
+    "spread_seed",
+    type=int,
+    default=0,
+    show_default=True,
+    help="Emulated bench: the unit's hidden envelope is the datasheet's with each "
+    "parameter off by up to ±20%, drawn from this seed.",
+)
+@click.option(
+    "--bench-motor",
+    type=click.Path(exists=True, dir_okay=False, path_type=Path),
+    help="Emulated bench: the unit's true motor spec (instead of --bench-spread).",
+)
+@click.option(
+    "--hardware",
+    is_flag=True,
+    help="No emulation: a real driver and dynamometer on --bus/--channel.",
+)
+@click.option(
+    "--bus",
+    type=click.Choice(["socketcan"]),
+    default="socketcan",
+    show_default=True,
+    help="With --hardware: the bench's interface kind.",
+)
+@click.option("--channel", default="can0", show_default=True, help="With --hardware.")
+def calibrate_command(
+    motor: str,
+    output: Path,
+    plot_path: Path | None,
+    can_id: int,
+    serial: str,
+    torque_range_nm: float | None,
+    n_speeds: int,
+    max_speed_rad_s: float | None,
+    spread_seed: int,
+    bench_motor: Path | None,
+    hardware: bool,
+    bus: str,
+    channel: str,
+) -> None:
+    """Sweep speeds (held by a dynamometer) and torques in all four quadrants over CAN, fit the
+    envelope (peak, knee, no-load speed, braking limit per direction), write OUTPUT. MOTOR is a
+    catalog name or a motor-spec file. Aborts (exit 1, no file) on a fault or a silent driver."""
+    datasheet = resolve_motor(motor, default_catalog())
+    client_spec = with_torque_range(datasheet, torque_range_nm)
+    plan = default_plan(client_spec, n_speeds, max_speed_rad_s)
+    if hardware:
+        config = BusConfig(kind=bus, channels={"bench": channel}).resolved(("bench",), "calibrate")
+    else:
+        config = BusConfig().resolved(("bench",), "calibrate")
+    ports = open_ports(config, "tool")
+    bench_port = None
+    try:
+        pump = _noop
+        if not hardware:
+            unit = (
+                load_motor_spec(bench_motor) if bench_motor else spread_unit(datasheet, spread_seed)
+            )
+            bench_port = open_ports(config, "bench")["bench"]
+            bench = DynoBench(with_torque_range(unit, torque_range_nm), can_id, bench_port)
+            pump = bench.serve
+            click.echo(f"emulated bench: {unit.name} with a hidden envelope", err=True)
+        client = BenchClient(client_spec, can_id, ports["bench"], pump)
+        with click.progressbar(
+            length=2 * len(plan.speeds_rad_s), label="sweeping", file=sys.stderr
+        ) as bar:
+            shown = [0]
+
+            def progress(done: int, total: int) -> None:
+                bar.update(done - shown[0])
+                shown[0] = done
+
+            report = calibrate(datasheet, client, plan, serial, output, plot_path, progress)
+    finally:
+        for port in [*ports.values(), *([bench_port] if bench_port else [])]:
+            port.close()
+    click.echo(_report(datasheet.envelope, report))
+    click.echo(f"wrote {report.path}")
+    if report.plot is not None:
+        click.echo(f"wrote {report.plot}")
+
+
+def _noop() -> None:
+    """Real hardware answers by itself."""
+
+
+def _report(datasheet: EnvelopeParams, report: CalibrationReport) -> str:
+    lines = [f"{'':<12}{'parameter':<22}{'datasheet':>11}{'fitted':>11}{'change':>9}"]
+    for name in ("positive", "negative"):
+        before = datasheet.positive if name == "positive" else datasheet.negative_or_mirror
+        after = getattr(report.fit.envelope, name)
+        for attribute, label in (
+            ("peak_torque_nm", "peak N·m"),
+            ("knee_speed_rad_s", "knee rad/s"),
+            ("no_load_speed_rad_s", "no-load rad/s"),
+            ("braking_limit_nm", "braking N·m"),
+        ):
+            b, a = getattr(before, attribute), getattr(after, attribute)
+            lines.append(f"{name:<12}{label:<22}{b:>11.2f}{a:>11.2f}{100 * (a / b - 1):>8.1f}%")
+    sweep = report.sweep
+    lines.append(
+        f"fit RMS error {report.fit.rms_error_nm:.3f} N·m over {report.fit.samples_used} "
+        f"saturated samples; {sweep.commands} commands; {sweep.cool_downs} cool-downs"
+    )
+    return "\n".join(lines)

@@ -1,0 +1,195 @@
+"""`hil run`: the main job. The walker walks while its controller sees it only through CAN."""
+
+import sys
+from collections.abc import Mapping
+from pathlib import Path
+
+import click
+import yaml
+
+from hil.bus.ports import BusConfig, BusTiming
+from hil.bus.timing.faults import Faults
+from hil.cli.summary import comparison_rows, format_table, outcome, summary_rows
+from hil.config.experiment import Experiment, load_experiment
+from hil.rig.direct import run_direct
+from hil.runtime.launch import HilSession
+from motor_models.config_io import load_model, validate
+
+
+@click.command("run")
+@click.argument(
+    "experiment_file",
+    required=False,
+    type=click.Path(exists=True, dir_okay=False, path_type=Path),
+)
+@click.option(
+    "--bus",
+    type=click.Choice(["virtual", "udp_multicast", "socketcan"]),
+    help="CAN transport [default: the experiment's, else virtual: in one process, no root].",
+)
+@click.option(
+    "--channel",
+    "channels",
+    multiple=True,
+    metavar="BUS=CHANNEL",
+    help="Map a wiring bus to an interface channel, e.g. can0=vcan0 (repeatable).",
+)
+@click.option("--mode", type=click.Choice(["lockstep", "realtime"]), help="[default: lockstep]")
+@click.option("--controller", type=click.Choice(["clf", "tsc"]), help="[default: tsc]")
+@click.option("--duration", "duration_s", type=float, help="Simulated seconds [default: 10].")
+@click.option("--speed", "speed_m_s", type=float, help="Target speed, m/s [default: 0.5].")
+@click.option(
+    "--can-log",
+    type=click.Path(dir_okay=False, path_type=Path),
+    help="Write every frame the controller sent and received, candump log format.",
+)
+@click.option(
+    "--record",
+    type=click.Path(dir_okay=False, path_type=Path),
+    help="Record the run's telemetry to this MCAP file (Foxglove opens it).",
+)
+@click.option(
+    "--bitrate",
+    type=click.IntRange(1, 1_000_000),
+    help="Give the bus a real bus's timing at this bitrate, bit/s (frame lengths, arbitration, "
+    "load) [default: the experiment's bus.timing, else none].",
+)
+@click.option(
+    "--faults",
+    "faults_spec",
+    metavar="FILE|YAML",
+    help="Fault injection (the experiment's faults: section), as a YAML file or inline, e.g. "
+    "'{seed: 1, buses: {\"*\": {drop_rate: 0.01}}}'. Bus faults need a timed bus (--bitrate).",
+)
+@click.option(
+    "--bus-plot",
+    type=click.Path(dir_okay=False, path_type=Path),
+    help="With a timed bus: plot each bus's load over time and its frames' latency (PNG).",
+)
+@click.option(
+    "--compare", is_flag=True, help="Also run the direct loop on the same scenario and compare."
+)
+def run(
+    experiment_file: Path | None,
+    bus: str | None,
+    channels: tuple[str, ...],
+    mode: str | None,
+    controller: str | None,
+    duration_s: float | None,
+    speed_m_s: float | None,
+    can_log: Path | None,
+    record: Path | None,
+    bitrate: int | None,
+    faults_spec: str | None,
+    bus_plot: Path | None,
+    compare: bool,
+) -> None:
+    """Run a HIL experiment: the rig (MuJoCo plant, emulated motor drivers, IMU and contact
+    nodes) and the QP controller as separate nodes talking only CAN. With no file: the
+    five-link walker walks 10 s at 0.5 m/s, lock-step, on the virtual bus. Exits 1 if the
+    robot fell, the controller stopped it (a failed joint) or the run failed."""
+    experiment = load_experiment(experiment_file) if experiment_file else Experiment()
+    walk = {"controller": controller, "duration_s": duration_s, "speed_m_s": speed_m_s}
+    experiment = _with_options(experiment, bus, channels, mode, walk)
+    experiment = _with_bus_physics(experiment, bitrate, faults_spec)
+    if bus_plot is not None and experiment.bus.timing is None:
+        raise click.BadParameter("needs a timed bus: give --bitrate", param_hint="--bus-plot")
+    session = HilSession(experiment, can_log=str(can_log) if can_log else None, record=record)
+    click.echo(
+        f"bus: {session.bus.kind} ({', '.join(session.bus.channels.values())}), "
+        f"mode: {experiment.mode}",
+        err=True,
+    )
+    with click.progressbar(length=100, label="running", file=sys.stderr) as bar:
+        shown = [0]
+
+        def progress(tick: int, n_ticks: int) -> None:
+            step = int(100 * tick / n_ticks) - shown[0]
+            if step > 0:
+                bar.update(step)
+                shown[0] += step
+
+        session.progress = progress
+        result = session.run()
+    click.echo(format_table(summary_rows(result)))
+    if can_log and result.controller is not None:
+        click.echo(f"wrote {can_log}")
+    if bus_plot is not None and result.controller is not None and result.controller.buses:
+        title = f"hil run: {experiment.walk.controller.upper()}-QP, {outcome(result)}"
+        faults = experiment.faults
+        bus_off = {
+            name: [(w.start_s, w.duration_s) for w in faults.for_bus(name).bus_off]
+            for name in result.controller.buses
+        }
+        from hil.plots.bus import plot_buses  # matplotlib loads on the first plot (~0.4 s)
+
+        written = plot_buses(result.controller.buses, result.events, bus_off, title, bus_plot)
+        click.echo(f"wrote {written}")
+    if result.recording is not None:
+        r = result.recording
+        click.echo(f"wrote {r.path}: {r.messages} telemetry messages, {r.lost} lost")
+    if compare:
+        wiring = experiment.load_wiring()
+        direct = run_direct(wiring.description, wiring, experiment.walk)
+        click.echo("\nHIL vs direct loop (same scenario):")
+        click.echo(format_table(comparison_rows(result, direct)))
+    for role, error in result.errors.items():
+        click.echo(f"{role}: {error}", err=True)
+    if not result.ok:
+        raise SystemExit(130 if result.interrupted else 1)
+
+
+def _with_bus_physics(
+    experiment: Experiment, bitrate: int | None, faults_spec: str | None
+) -> Experiment:
+    """The experiment with --bitrate and --faults on top."""
+    data = experiment.model_dump()
+    if bitrate is not None:
+        timing = experiment.bus.timing or BusTiming()
+        data["bus"]["timing"] = timing.model_copy(update={"bitrate": bitrate}).model_dump()
+    if faults_spec is not None:
+        if Path(faults_spec).is_file():
+            data["faults"] = load_model(Faults, Path(faults_spec)).model_dump()
+        else:
+            try:
+                parsed = yaml.safe_load(faults_spec)
+            except yaml.YAMLError as exc:
+                raise click.BadParameter(
+                    f"not a file, nor YAML: {exc}", param_hint="--faults"
+                ) from exc
+            data["faults"] = validate(Faults, parsed, "--faults").model_dump()
+    return validate(Experiment, data, "hil run options")
+
+
+def _with_options(
+    experiment: Experiment,
+    bus: str | None,
+    channels: tuple[str, ...],
+    mode: str | None,
+    walk: Mapping[str, object],
+) -> Experiment:
+    """The experiment with the command line's options on top (only those given)."""
+    walk_changes = {k: v for k, v in walk.items() if v is not None}
+    bus_config = experiment.bus
+    if bus is not None and bus != bus_config.kind:
+        if bus_config.channels or bus_config.udp_port is not None:
+            raise click.BadParameter(
+                f"the experiment's bus is {bus_config.kind} with channels "
+                f"{bus_config.channels or {}} (udp_port {bus_config.udp_port}); --bus {bus} would "
+                "drop them: give --channel BUS=CHANNEL for it, or change the experiment file"
+            )
+        bus_config = BusConfig(kind=bus)
+    if channels:
+        mapping = dict(bus_config.channels)
+        for item in channels:
+            name, sep, channel = item.partition("=")
+            if not sep or not name or not channel:
+                raise click.BadParameter(f"{item!r}: expected BUS=CHANNEL, e.g. can0=vcan0")
+            mapping[name] = channel
+        bus_config = bus_config.model_copy(update={"channels": mapping})
+    data = experiment.model_dump()
+    data["walk"].update(walk_changes)
+    data["bus"] = bus_config.model_dump()
+    if mode is not None:
+        data["mode"] = mode
+    return validate(Experiment, data, "hil run options")

@@ -1,0 +1,209 @@
+"""What `hil run` prints at the end: one table of the run, and (with --compare) the same
+scenario's direct loop beside it."""
+
+from collections.abc import Sequence
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from controller.walk_run import WalkConfig, WalkLog, mean_speed_m_s
+from hil.runtime.result import HilResult
+
+
+def _percentiles_us(values_s: ArrayLike) -> str:
+    a = np.asarray(values_s, dtype=np.float64) * 1e6
+    if a.size == 0:
+        return "-"
+    return f"p50 {np.median(a):.0f}, p99 {np.percentile(a, 99):.0f}, max {a.max():.0f} µs"
+
+
+def distance_m(result: HilResult) -> float:
+    """Ground-truth COM travel over the run (the rig's record)."""
+    rig = result.rig
+    if rig is None or rig.com_x_m.size < 2:
+        return float("nan")
+    return float(rig.com_x_m[-1] - rig.com_x_m[0])
+
+
+def hil_mean_speed_m_s(result: HilResult) -> float:
+    rig = result.rig
+    if rig is None:
+        return float("nan")
+    return mean_speed_m_s(result.experiment.walk, rig.time_s, rig.com_x_m)
+
+
+def _commanded(walk: WalkConfig) -> str:
+    steps = "".join(f", {p.speed_m_s:g} from {p.time_s:g} s" for p in walk.speed_profile)
+    return f"{walk.speed_m_s:g}{steps}"
+
+
+def outcome(result: HilResult) -> str:
+    rig, controller = result.rig, result.controller
+    if result.interrupted:
+        return "INTERRUPTED (Ctrl-C)"
+    if controller is not None and controller.failure is not None:
+        assert controller.failure_s is not None
+        return f"STOPPED at {controller.failure_s:.3f} s: {controller.failure}; stop commands sent"
+    if rig is not None and rig.fall_reason:
+        return f"FELL at {rig.fall_time_s:.2f} s: {rig.fall_reason}"
+    if result.errors:
+        return "FAILED: " + "; ".join(f"{k}: {v.message}" for k, v in result.errors.items())
+    return "walked"
+
+
+def summary_rows(result: HilResult) -> list[tuple[str, str]]:
+    experiment, bus = result.experiment, result.bus
+    walk = experiment.walk
+    channels = ", ".join(f"{name}={channel}" for name, channel in bus.channels.items())
+    port = f" port {bus.udp_port}+" if bus.kind == "udp_multicast" else ""
+    rows = [
+        ("bus", f"{bus.kind} ({channels}{port})"),
+        ("mode", experiment.mode),
+        ("controller", f"{walk.controller.upper()}-QP at {1 / walk.dt_s:.0f} Hz"),
+        ("result", outcome(result)),
+        ("distance", f"{distance_m(result):.2f} m (ground truth)"),
+        ("mean speed", f"{hil_mean_speed_m_s(result):.3f} m/s (commanded {_commanded(walk)})"),
+    ]
+    controller, rig = result.controller, result.rig
+    if controller is not None:
+        log = controller.walk
+        rows.append(("steps", str(len(log.events))))
+        rows += [(f"RMS {name}", f"{v:.4f}") for name, v in log.tracking_rms().items()]
+        compute = controller.estimate_s + controller.plan_s + controller.qp_s
+        rows.append(("tick compute", _percentiles_us(compute)))
+        rows.append(("  estimate", _percentiles_us(controller.estimate_s)))
+        rows.append(("  plan", _percentiles_us(controller.plan_s)))
+        rows.append(("  QP", _percentiles_us(controller.qp_s[controller.qp_s > 0])))
+        if experiment.mode == "realtime":
+            stats = controller.stats
+            ticks = max(controller.ticks, 1)
+            rows.append(("tick total", _percentiles_us(stats.busy_s)))
+            rows.append(("  I/O", _percentiles_us(stats.io_s)))
+            rows.append(("tick lateness", _percentiles_us(stats.lateness_s)))
+            rows.append(
+                (
+                    "deadline misses",
+                    f"{stats.deadline_misses} of {ticks} "
+                    f"({100 * stats.deadline_misses / ticks:.2f}%), "
+                    f"{stats.skipped_ticks} ticks skipped",
+                )
+            )
+        sent = sum(p["sent"] for p in controller.ports.values())
+        received = sum(p["received"] for p in controller.ports.values())
+        c = controller.counters
+        rows.append(
+            (
+                "frames (controller)",
+                f"sent {sent}, received {received}, malformed {c['malformed']}, "
+                f"unknown {c['unknown']}, driver faults {c['driver_faults']}",
+            )
+        )
+        if controller.can_log_frames:
+            rows.append(("CAN log", f"{controller.can_log_frames} frames"))
+    if rig is not None:
+
+        def total(counter: str) -> int:
+            return sum(d.total(counter) for d in rig.drivers)
+
+        rows.append(
+            (
+                "drivers",
+                f"commands {total('commands')}, malformed {total('malformed')}, "
+                f"torque clipped {total('clipped')} times, timeouts {total('timeouts')}, "
+                f"faults {total('faults')}",
+            )
+        )
+        if experiment.mode == "realtime":
+            rows.append(("latency cmd→torque", _percentiles_us(rig.latency_s)))
+            rows.append(("rig step lateness", _percentiles_us(rig.stats.lateness_s)))
+            rows.append(
+                ("rig steps skipped", f"{rig.stats.skipped_ticks} (its plant's time slipped)")
+            )
+    rows += _bus_rows(result)
+    for role, report in (("controller", controller), ("rig", rig)):
+        if report is not None and report.stats.telemetry_s:
+            rows.append((f"telemetry ({role})", _percentiles_us(report.stats.telemetry_s)))
+    rows.append(("wall time", f"{result.wall_s:.1f} s for {walk.duration_s:g} s simulated"))
+    return rows
+
+
+def _bus_rows(result: HilResult) -> list[tuple[str, str]]:
+    """Per timed bus: load, latency, losses; then the faults seen and the events."""
+    controller = result.controller
+    rows = []
+    if controller is not None:
+        for name, load in controller.buses.items():
+            flag = "  OVERLOADED" if load.overloaded else ""
+            rows.append(
+                (
+                    f"bus {name}",
+                    f"{load.bitrate / 1e6:g} Mbit/s, load {100 * load.load:.1f}% "
+                    f"(offered {100 * load.offered:.1f}%), {load.frames} frames{flag}",
+                )
+            )
+            rows.append(
+                (
+                    "  queued → received",
+                    f"p50 {load.latency_p50_s * 1e6:.0f}, p99 {load.latency_p99_s * 1e6:.0f}, "
+                    f"max {load.latency_max_s * 1e6:.0f} µs",
+                )
+            )
+            rows.append(
+                (
+                    "  lost",
+                    f"dropped {load.dropped}, error frames {load.error_frames}, bus-off "
+                    f"{load.lost_bus_off}, tx queue full {load.tx_overflow}, "
+                    f"still queued {load.undelivered}"
+                    + (
+                        f", transport errors {load.transport_errors}"
+                        if load.transport_errors
+                        else ""
+                    ),
+                )
+            )
+        link = controller.link
+        if controller.buses or link["missed_replies"] or link["missed_sensor_samples"]:
+            rows.append(
+                (
+                    "faults seen",
+                    f"missed replies {link['missed_replies']:.0f}, missed sensor samples "
+                    f"{link['missed_sensor_samples']:.0f}, oldest measurement used "
+                    f"{link['max_age_s'] * 1e3:.0f} ms, drivers re-enabled {link['reenabled']:.0f}",
+                )
+            )
+    rows += [("event", f"{t:.3f} s  {text}") for t, text in result.events]
+    return rows
+
+
+def comparison_rows(result: HilResult, direct: WalkLog) -> list[tuple[str, str]]:
+    """The HIL run beside the direct loop of the same scenario (ground truth on both sides)."""
+    rows = [
+        (
+            "distance",
+            f"HIL {distance_m(result):.3f} m, "
+            f"direct {direct.com_x_m[-1] - direct.com_x_m[0]:.3f} m",
+        ),
+        (
+            "mean speed",
+            f"HIL {hil_mean_speed_m_s(result):.3f}, direct {direct.mean_speed_m_s():.3f} m/s",
+        ),
+    ]
+    if result.rig is not None and min(result.rig.com_x_m.size, direct.com_x_m.size) > 0:
+        n = min(result.rig.com_x_m.size, direct.com_x_m.size)
+        difference = result.rig.com_x_m[:n] - direct.com_x_m[:n]
+        rows.append(
+            (
+                "COM x difference",
+                f"RMS {np.sqrt(np.mean(difference**2)):.4f} m, end {difference[-1]:+.4f} m",
+            )
+        )
+    if result.controller is not None:
+        hil_rms = result.controller.walk.tracking_rms()
+        for name, value in direct.tracking_rms().items():
+            rows.append((f"RMS {name}", f"HIL {hil_rms[name]:.4f}, direct {value:.4f}"))
+    return rows
+
+
+def format_table(rows: Sequence[tuple[str, str]]) -> str:
+    width = max(len(k) for k, _ in rows)
+    return "\n".join(f"{k:<{width}}  {v}" for k, v in rows)

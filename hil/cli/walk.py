@@ -1,0 +1,99 @@
+"""`hil walk`: the direct loop (controller ↔ MuJoCo, no bus), the reference for HIL runs."""
+
+import sys
+from pathlib import Path
+
+import click
+import numpy as np
+
+from controller.walk_run import Push, WalkConfig, WalkLog
+from hil.config.wiring import load_wiring
+from hil.rig.direct import run_direct
+
+DEFAULT_WIRING = Path(__file__).parents[2] / "configs" / "robots" / "rabbit_wiring.yaml"
+
+
+def _parse_push(text: str) -> Push:
+    try:
+        at, force = text.split(":")
+        return Push(time_s=float(at), force_n=float(force))
+    except ValueError as exc:
+        raise click.BadParameter(f"{text!r}: expected TIME_S:FORCE_N, e.g. 5.2:80") from exc
+
+
+def summary_lines(log: WalkLog) -> list[str]:
+    walking = log.walking
+    ticks = log.controller_time_s[walking] * 1e6
+    rms = log.tracking_rms()
+    result = "walked"
+    if log.fall_reason:
+        result = f"FELL at {log.fall_time_s:.2f} s: {log.fall_reason}"
+    lines = [
+        f"controller        {log.config.controller.upper()}-QP",
+        f"result            {result}",
+        f"distance          {log.com_x_m[-1] - log.com_x_m[0]:.2f} m",
+        f"mean speed        {log.mean_speed_m_s():.3f} m/s (commanded {log.config.speed_m_s})",
+        f"steps             {len(log.events)}",
+        *(f"RMS {name:<13} {value:.4f}" for name, value in rms.items()),
+        f"envelope binds    {100 * log.envelope_binding_fraction():.1f}% of ticks",
+        f"QP fallbacks      {int((~log.qp_success).sum())} ticks",
+    ]
+    if ticks.size:
+        p50, p99 = np.median(ticks), np.percentile(ticks, 99)
+        lines.append(f"controller tick   p50 {p50:.0f} µs, p99 {p99:.0f} µs")
+    return lines
+
+
+@click.command("walk")
+@click.option("--controller", type=click.Choice(["clf", "tsc"]), default="tsc", show_default=True)
+@click.option("--speed", "speed_m_s", type=float, default=0.5, show_default=True, help="m/s")
+@click.option("--duration", "duration_s", type=float, default=10.0, show_default=True, help="s")
+@click.option("--push", "pushes", multiple=True, help="TIME_S:FORCE_N on the torso for 0.1 s.")
+@click.option(
+    "--plot",
+    "plot_dir",
+    type=click.Path(file_okay=False, path_type=Path),
+    help="Write outputs/torques/phase-portrait/steps PNGs here.",
+)
+@click.option(
+    "--wiring",
+    "wiring_path",
+    type=click.Path(exists=True, dir_okay=False, path_type=Path),
+    default=DEFAULT_WIRING,
+    show_default=True,
+)
+def walk(
+    controller: str,
+    speed_m_s: float,
+    duration_s: float,
+    pushes: tuple[str, ...],
+    plot_dir: Path | None,
+    wiring_path: Path,
+) -> None:
+    """Walk the five-link walker in simulation, controller reading MuJoCo directly."""
+    wiring = load_wiring(wiring_path)
+    config = WalkConfig(
+        controller=controller,
+        speed_m_s=speed_m_s,
+        duration_s=duration_s,
+        pushes=[_parse_push(p) for p in pushes],
+    )
+    with click.progressbar(length=100, label="simulating", file=sys.stderr) as bar:
+        last = [0]
+
+        def progress(fraction: float) -> None:
+            step = int(fraction * 100) - last[0]
+            bar.update(step)
+            last[0] += step
+
+        log = run_direct(wiring.description, wiring, config, progress=progress)
+        bar.update(100 - last[0])
+    for line in summary_lines(log):
+        click.echo(line)
+    if plot_dir is not None:
+        from hil.plots.walking import plot_walk
+
+        for path in plot_walk(log, plot_dir):
+            click.echo(f"wrote {path}")
+    if log.fall_reason:
+        raise SystemExit(1)

@@ -1,0 +1,1 @@
+"""Experiment and wiring files, validated once at load."""

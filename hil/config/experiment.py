@@ -1,0 +1,131 @@
+"""An experiment file: what `hil run` runs. Every key is optional; unknown keys are errors.
+
+wiring: ../robots/rabbit_wiring.yaml   # relative to this file
+mode: lockstep                         # or realtime
+bus: {kind: udp_multicast}             # virtual | udp_multicast | socketcan, + channels
+sensor_bus: can0                       # where the IMU and contact nodes sit (default: first)
+walk:
+  controller: clf
+  speed_m_s: 0.25
+  duration_s: 20
+  speed_profile: [{time_s: 8, speed_m_s: 0.5}]
+faults:                                # needs bus.timing for bus and node faults
+  seed: 1
+  buses: {"*": {drop_rate: 0.01}}      # per bus, or * for all: drop_rate, corrupt_rate,
+  nodes: {controller: {delay_s: 1e-4}} #   delay_s, jitter_s, bus_off: [{start_s, duration_s}]
+  drivers: [{joint: left_knee, dead_at_s: 5}]   # or reset_at_s
+"""
+
+from pathlib import Path
+from typing import Literal
+
+from pydantic import BaseModel, ConfigDict, Field
+
+from controller.walk_run import WalkConfig
+from hil.bus.ports import BusConfig
+from hil.bus.timing.faults import ALL_BUSES, Faults
+from hil.config.wiring import WiredJoint, Wiring, load_wiring
+from hil.robot.link_health import DEFAULT_STALE_LIMIT_S
+from hil.telemetry.config import TelemetryConfig
+from motor_models.config_io import load_model
+from motor_models.errors import ConfigError
+from motor_models.protocols.sensors import SENSOR_FRAME_IDS
+from motor_models.spec import OdriveProtocol
+
+DEFAULT_WIRING = Path(__file__).parents[2] / "configs" / "robots" / "rabbit_wiring.yaml"
+Mode = Literal["lockstep", "realtime"]
+
+
+class Experiment(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+    wiring: Path = DEFAULT_WIRING
+    mode: Mode = "lockstep"
+    bus: BusConfig = BusConfig()
+    sensor_bus: str | None = None
+    walk: WalkConfig = WalkConfig()
+    telemetry: TelemetryConfig = TelemetryConfig()
+    peer_timeout_s: float = Field(2.0, gt=0)
+    """Lock-step: how long a node waits for its peer's frames before declaring it lost."""
+    startup_timeout_s: float = Field(60.0, gt=0)
+    """How long a node waits for its peer's first frames (process start, imports, setup)."""
+    faults: Faults = Faults()
+    stale_limit_s: float = Field(DEFAULT_STALE_LIMIT_S, gt=0)
+    """The oldest motor or sensor measurement the controller uses (held, extrapolated);
+    older, the joint is failed and the run stops."""
+
+    @property
+    def simulated_bus(self) -> bool:
+        """Lock-step over a timed bus: the bus runs on simulated time (one process)."""
+        return self.bus.timing is not None and self.mode == "lockstep"
+
+    def load_wiring(self) -> Wiring:
+        wiring = load_wiring(self.wiring)
+        if self.sensor_bus is not None and self.sensor_bus not in wiring.buses:
+            raise ConfigError(
+                f"sensor_bus {self.sensor_bus!r} is not a bus of {self.wiring} "
+                f"(buses: {', '.join(wiring.buses)})"
+            )
+        _check_sensor_ids(wiring, self.sensor_bus_of(wiring))
+        self._check_faults(wiring)
+        return wiring
+
+    def _check_faults(self, wiring: Wiring) -> None:
+        faults, problems = self.faults, []
+        if faults.on_buses and self.bus.timing is None:
+            problems.append(
+                "bus and node faults need a timed bus: set bus.timing (e.g. "
+                "bus: {timing: {bitrate: 1000000}}) or give --bitrate"
+            )
+        if self.simulated_bus and self.bus.kind != "virtual":
+            problems.append(
+                f"a timed bus in lock-step runs on simulated time in one process: use bus kind "
+                f"virtual (not {self.bus.kind}), or mode realtime"
+            )
+        if faults.drivers and self.mode == "lockstep" and self.bus.timing is None:
+            problems.append(
+                "driver faults in lock-step need a timed bus (bus.timing or --bitrate): on its "
+                "simulated time the controller can tell a dead driver from a slow peer"
+            )
+        for bus in set(faults.buses) - {*wiring.buses, ALL_BUSES}:
+            problems.append(f"faults for bus {bus!r}: not a bus of the wiring ({wiring.buses})")
+        for node in set(faults.nodes) - {"controller", "rig"}:
+            problems.append(f"faults for node {node!r}: the nodes are controller and rig")
+        joints = {j.joint for j in wiring.joints}
+        for driver in faults.drivers:
+            if driver.joint not in joints:
+                problems.append(f"driver fault on {driver.joint!r}: no such joint ({joints})")
+        if problems:
+            raise ConfigError("\n".join(problems))
+
+    def sensor_bus_of(self, wiring: Wiring) -> str:
+        return self.sensor_bus or wiring.buses[0]
+
+
+def _motor_frame_ids(joint: WiredJoint) -> range:
+    """The 11-bit ids a motor's commands use: MIT its id (its replies share master id 0, which
+    no sensor frame uses); ODrive its node's 32 ids (node << 5 | cmd)."""
+    if isinstance(joint.motor.protocol, OdriveProtocol):
+        return range(joint.can_id << 5, (joint.can_id + 1) << 5)
+    return range(joint.can_id, joint.can_id + 1)
+
+
+def _check_sensor_ids(wiring: Wiring, sensor_bus: str) -> None:
+    problems = []
+    for joint in (j for j in wiring.joints if j.bus == sensor_bus):
+        ids = _motor_frame_ids(joint)
+        for sensor_id in sorted(SENSOR_FRAME_IDS):
+            if sensor_id in ids:
+                problems.append(
+                    f"joint {joint.joint!r} ({joint.motor.protocol.kind} id {joint.can_id}) uses "
+                    f"frame id {sensor_id:#05x}, which the sensor nodes send on {sensor_bus!r}"
+                )
+    if problems:
+        raise ConfigError("\n".join(problems))
+
+
+def load_experiment(path: Path) -> Experiment:
+    experiment = load_model(Experiment, path)
+    if not experiment.wiring.is_absolute() and "wiring" in experiment.model_fields_set:
+        experiment = experiment.model_copy(update={"wiring": path.parent / experiment.wiring})
+    return experiment

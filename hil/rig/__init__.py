@@ -1,0 +1,1 @@
+"""The emulated robot: MuJoCo plant, emulated drivers, sensor nodes, scenario."""

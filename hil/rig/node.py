@@ -1,0 +1,200 @@
+"""The rig as a runtime node (`hil.runtime.node.Node`): its drivers answer command frames,
+its sensor nodes publish, its plant steps. What the runtime sees of the emulated robot."""
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import can
+import numpy as np
+
+from hil.bus.ports import BusPort
+from hil.config.experiment import Experiment
+from hil.rig.emulator import Rig
+from hil.runtime.loop import NodeLoop
+from hil.runtime.node import LoopStats, NodeError, Outgoing, StopFlag
+from hil.telemetry.nodes import RIG_TYPES
+from hil.telemetry.publisher import node_publisher
+from hil.telemetry.rig import RigTelemetry
+from motor_models.firmware import DriverCounters
+from motor_models.frames import FrameLike
+
+
+@dataclass(frozen=True)
+class DriverEnd:
+    """One driver at the end of the run."""
+
+    joint: str
+    bus: str
+    can_id: int
+    active: bool
+    timed_out: bool
+    torque_nm: float
+    counters: DriverCounters
+
+    def total(self, counter: str) -> int:
+        value: int = getattr(self.counters, counter)
+        return value
+
+
+class RigNode:
+    role = "rig"
+    serves = True
+
+    def __init__(self, rig: Rig) -> None:
+        self.rig = rig
+        self.dt_s = rig.config.dt_s
+        self.last_command_s: float | None = None
+        """Rig time of the last command frame any driver received."""
+        self.all_zero_s: float | None = None
+        """First rig time after the last command frame at which every driver's torque was zero
+        (timed out or out of motor mode); None while any still drives."""
+        self._inbox: dict[str, list[can.Message]] = {bus: [] for bus in rig.wiring.buses}
+        self._waiting: set[int] = set(range(len(rig.drivers)))
+
+    # --- frames ------------------------------------------------------------------------------
+    def begin(self) -> Outgoing:
+        return []
+
+    def receive(self, bus: str, frame: FrameLike) -> None:
+        assert isinstance(frame, can.Message)
+        self._inbox.setdefault(bus, []).append(frame)
+        i = self.rig.addressed(bus, frame)
+        if i is not None:
+            self._waiting.discard(i)
+            self.last_command_s = self.rig.time_s
+            self.all_zero_s = None
+
+    def respond(self) -> Outgoing:
+        """Each driver answers what arrived for it (it steps on it), bus by bus."""
+        replies: Outgoing = []
+        for bus, messages in self._inbox.items():
+            replies.extend((bus, r) for r in self.rig.answer(bus, messages))
+            messages.clear()
+        return replies
+
+    def publish(self) -> Outgoing:
+        return [(self.rig.sensor_bus, f) for f in self.rig.sensor_frames()]
+
+    def cycle(self, time_s: float) -> Outgoing:
+        """Step the plant one tick with the drivers' torques."""
+        rig = self.rig
+        self._waiting = set(range(len(rig.drivers)))
+        applied_s = rig.time_s  # the torques of this step act from here on
+        rig.advance()
+        quiet = all(d.torque_nm == 0.0 and (d.timed_out or not d.active) for d in rig.drivers)
+        if self.last_command_s is not None and self.all_zero_s is None and quiet:
+            self.all_zero_s = applied_s
+        return []
+
+    def finish(self) -> Outgoing:
+        return []
+
+    def after_closing(self) -> None:
+        if not any(d.active or d.torque_nm != 0.0 for d in self.rig.drivers):
+            self.all_zero_s = self.rig.time_s  # out of motor mode since the closing frames
+
+    # --- state -------------------------------------------------------------------------------
+    @property
+    def ready(self) -> bool:
+        """Every driver is in motor mode."""
+        return self.rig.all_active
+
+    @property
+    def gated(self) -> bool:
+        """Every driver has its command of this tick."""
+        return not self._waiting
+
+    @property
+    def waiting_for(self) -> str:
+        names = [self.rig.wiring.joints[i].joint for i in sorted(self._waiting)]
+        return f"no command for {', '.join(names)}"
+
+    @property
+    def quiescent(self) -> bool:
+        return not any(d.active for d in self.rig.drivers)
+
+    def finished(self, time_s: float) -> bool:
+        return self.rig.fall_reason is not None
+
+    def drivers(self) -> list[DriverEnd]:
+        rig = self.rig
+        return [
+            DriverEnd(j.joint, j.bus, j.can_id, d.active, d.timed_out, d.torque_nm, d.counters)
+            for j, d in zip(rig.wiring.joints, rig.drivers, strict=True)
+        ]
+
+    def ground_truth(self) -> dict[str, np.ndarray]:
+        log = self.rig.log
+        return {
+            "time_s": np.asarray(log.time_s),
+            "com_x_m": np.asarray(log.com_x_m),
+            "base_x_m": np.asarray(log.base_x_m),
+            "torque_nm": np.asarray(log.torque_nm),
+            "joint_velocity_rad_s": np.asarray(log.joint_velocity_rad_s),
+        }
+
+
+@dataclass
+class RigReport:
+    ticks: int
+    time_s: np.ndarray
+    com_x_m: np.ndarray
+    base_x_m: np.ndarray
+    torque_nm: np.ndarray
+    joint_velocity_rad_s: np.ndarray
+    fall_reason: str | None
+    fall_time_s: float | None
+    drivers: list[DriverEnd]
+    unaddressed: int
+    last_command_s: float | None
+    """Rig time of the last command frame any driver received."""
+    all_zero_s: float | None
+    """First rig time after the last command frame at which every driver's torque was zero
+    (timed out or out of motor mode); None while any still drives."""
+    latency_s: np.ndarray
+    """Real time: command frame's bus timestamp → the plant step that applies it."""
+    stats: LoopStats
+    ports: dict[str, dict[str, int]]
+    events: list[tuple[float, str]] = field(default_factory=list)
+    error: NodeError | None = None
+
+
+def rig_loop(
+    experiment: Experiment,
+    ports: dict[str, BusPort],
+    stop: StopFlag,
+    beat: Callable[[int], None] | None,
+    run_id: str,
+) -> NodeLoop:
+    """The rig of an experiment on its ports, with its telemetry."""
+    wiring = experiment.load_wiring()
+    rig = Rig(wiring, experiment.walk, experiment.sensor_bus_of(wiring), experiment.faults.drivers)
+    publisher = node_publisher(experiment, wiring, "rig", RIG_TYPES, run_id)
+    telemetry = RigTelemetry(publisher, rig) if publisher is not None else None
+    return NodeLoop(RigNode(rig), ports, stop, beat=beat, telemetry=telemetry)
+
+
+def rig_report(loop: NodeLoop) -> RigReport:
+    node = loop.node
+    assert isinstance(node, RigNode)
+    rig = node.rig
+    truth = node.ground_truth()
+    return RigReport(
+        ticks=rig.tick,
+        time_s=truth["time_s"],
+        com_x_m=truth["com_x_m"],
+        base_x_m=truth["base_x_m"],
+        torque_nm=truth["torque_nm"],
+        joint_velocity_rad_s=truth["joint_velocity_rad_s"],
+        fall_reason=rig.fall_reason,
+        fall_time_s=rig.time_s if rig.fall_reason else None,
+        drivers=node.drivers(),
+        unaddressed=rig.unaddressed,
+        last_command_s=node.last_command_s,
+        all_zero_s=node.all_zero_s,
+        latency_s=np.asarray(loop.latency_s),
+        stats=loop.stats,
+        ports=loop.port_counters(),
+        events=list(rig.events),
+        error=loop.error,
+    )

@@ -1,0 +1,67 @@
+"""The rig's scenario around a walking run: the start pose on the gantry and the fall check.
+Shared by the direct loop and the HIL rig."""
+
+import mujoco
+import numpy as np
+from numpy.typing import NDArray
+
+from hil.rig.plant import Plant
+
+FloatArray = NDArray[np.float64]
+RESTING_SINK_M = 1.0e-5
+"""How far the 1 cm foot spheres sink into the ground at rest under the robot's weight
+(measured: 9-10 µm with both feet down, the gantry holding, 1 s of joint PD)."""
+
+
+def _leg_angles(
+    foot_x_m: float, hip_height_m: float, thigh_m: float, shank_m: float, pitch_rad: float
+) -> tuple[float, float]:
+    """Hip and knee angles putting the foot at (x, −h) from the hip, shank folding backward.
+
+    Angles about +y: a leg at absolute angle θ points along (−sin θ, −cos θ), so the hip→foot
+    line is at β = atan2(−x, h); with knee κ > 0 the femur sits ahead of that line by
+    atan2(L2 sin κ, L1 + L2 cos κ); the hip angle is relative to the torso (pitch)."""
+    reach = np.hypot(foot_x_m, hip_height_m)
+    cos_knee = (reach**2 - thigh_m**2 - shank_m**2) / (2 * thigh_m * shank_m)
+    knee = float(np.arccos(np.clip(cos_knee, -1.0, 1.0)))
+    line = np.arctan2(-foot_x_m, hip_height_m)
+    inner = np.arctan2(shank_m * np.sin(knee), thigh_m + shank_m * np.cos(knee))
+    return float(line - inner - pitch_rad), knee
+
+
+def standing_pose(
+    plant: Plant,
+    hip_height_m: float = 0.76,
+    stance_width_m: float = 0.12,
+    pitch_rad: float = 0.05,
+) -> FloatArray:
+    """MuJoCo qpos of the planar walker standing on both feet, left foot behind the hip by half
+    the stance width, right foot ahead; feet resting on the ground."""
+    left_hip, left_knee = _leg_angles(-stance_width_m / 2, hip_height_m, 0.4, 0.4, pitch_rad)
+    right_hip, right_knee = _leg_angles(stance_width_m / 2, hip_height_m, 0.4, 0.4, pitch_rad)
+    qpos = plant.model.qpos0.copy()
+    qpos[2] = pitch_rad
+    plant.set_state(qpos)
+    plant.set_joint_positions([left_hip, left_knee, right_hip, right_knee])
+    qpos = plant.data.qpos.copy()
+    foot_sites = [
+        mujoco.mj_name2id(plant.model, mujoco.mjtObj.mjOBJ_SITE, f)
+        for f in plant.description.feet.values()
+    ]
+    lowest = min(plant.data.site_xpos[s][2] for s in foot_sites)
+    qpos[1] += 0.01 - RESTING_SINK_M - lowest
+    pose: FloatArray = qpos
+    return pose
+
+
+def fallen(plant: Plant, com_height_m: float, pitch_rad: float) -> str | None:
+    """Why the robot counts as fallen, or None: COM too low, torso tipped, or a body other than
+    a foot touching the ground."""
+    if com_height_m < 0.45:
+        return f"COM height {com_height_m:.2f} m < 0.45 m"
+    if abs(pitch_rad) > 1.0:
+        return f"torso pitch {pitch_rad:.2f} rad beyond ±1 rad"
+    touching = plant.non_foot_contacts()
+    if touching:
+        return f"{', '.join(touching)} touched the ground"
+    return None

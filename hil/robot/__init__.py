@@ -1,0 +1,1 @@
+"""The robot side: the controller node, motor clients, link health. Imports no MuJoCo."""

@@ -1,0 +1,272 @@
+"""The controller node: the robot seen only through CAN. Bus-free: the runtime's loop hands it
+the frames it receives and sends the frames it returns (`hil.runtime.node.Node`).
+
+Per tick: the motor clients' latest replies and the sensor nodes' latest samples, aged and
+held or extrapolated when some are missing (`hil.robot.link_health`) → the estimator
+(`controller.estimation.LegOdometry`: orientation and rate from the IMU, base position and
+velocity from the stance leg) → the same walking tick as the direct loop (`WalkBrain`) → one
+torque command per motor. Nothing here reads the simulator.
+"""
+
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import NDArray
+
+from controller.estimation import LegOdometry
+from controller.walk_brain import WalkBrain
+from controller.walk_run import WalkConfig
+from hil.config.wiring import Wiring
+from hil.robot.link_health import DEFAULT_STALE_LIMIT_S, LinkHealth
+from hil.robot.motor_client import MotorClient, make_client
+from motor_models.errors import ProtocolError
+from motor_models.frames import CanFrame, FrameLike
+from motor_models.protocols.sensors import (
+    SENSOR_FRAME_IDS,
+    ContactSample,
+    ImuAssembler,
+    ImuOrientation,
+    ImuRate,
+    ImuSample,
+    decode_sensor,
+)
+
+FloatArray = NDArray[np.float64]
+Outgoing = list[tuple[str, CanFrame]]
+"""(logical bus, frame) pairs to send, in order."""
+STOP_GRACE_S = 0.1
+"""After a joint has failed, how long stop commands go on before the run ends."""
+ENABLE_RETRY_TICKS = 10
+"""Before every motor is heard: how often enter-motor-mode is re-sent to the silent ones."""
+
+
+@dataclass(slots=True)
+class ControllerCounters:
+    received: int = 0
+    malformed: int = 0
+    """Frames from a known node that do not decode (counted; the last good state is kept)."""
+    unknown: int = 0
+    """Frames no client or sensor decoder claims."""
+    driver_faults: int = 0
+    """Replies whose error code reports a driver fault."""
+    sequence_jumps: int = 0
+    last_error: str = ""
+
+
+@dataclass
+class TickTimes:
+    """Where each tick's time went, seconds per tick."""
+
+    estimate_s: list[float] = field(default_factory=list)
+    plan_s: list[float] = field(default_factory=list)
+    """Gait planner and the rest of the walking tick, QP excluded."""
+    qp_s: list[float] = field(default_factory=list)
+    """QP build and solve."""
+
+
+class ControllerNode:
+    role = "controller"
+    serves = False
+
+    def __init__(
+        self,
+        wiring: Wiring,
+        config: WalkConfig,
+        sensor_bus: str,
+        stale_limit_s: float = DEFAULT_STALE_LIMIT_S,
+        **controller_options: object,
+    ) -> None:
+        self.wiring = wiring
+        self.sensor_bus = sensor_bus
+        self.dt_s = config.dt_s
+        self._cycles = 0
+        description = wiring.description
+        self.brain = WalkBrain(description, wiring.joint_envelope(), config, **controller_options)
+        self.clients = [make_client(joint) for joint in wiring.joints]
+        self._clients_on = {
+            bus: [c for c in self.clients if c.joint.bus == bus] for bus in wiring.buses
+        }
+        self.estimator = LegOdometry(
+            self.brain.robot,
+            description.imu_frame,
+            description.feet,
+            description.foot_ground_height_m,
+        )
+        contact_points = wiring.description.contact_points
+        self._n_contacts = len(contact_points)
+        self._contact_index = {
+            side: contact_points.index(f) for side, f in description.feet.items()
+        }
+        self._imu = ImuAssembler()
+        self.imu: ImuSample | None = None
+        self.contact: ContactSample | None = None
+        self._answered: set[int] = set()
+        self._imu_fresh = self._contact_fresh = False
+        self.counters = ControllerCounters()
+        self.times = TickTimes()
+        self.health = LinkHealth([j.joint for j in wiring.joints], stale_limit_s)
+        self._last_tau = np.zeros(len(self.clients))
+
+    # --- frames ------------------------------------------------------------------------------
+    def begin(self) -> Outgoing:
+        """Enter motor mode on every motor."""
+        return self.enable_frames()
+
+    def finish(self) -> Outgoing:
+        """Leave motor mode on every motor."""
+        return self.disable_frames()
+
+    def respond(self) -> Outgoing:
+        return []
+
+    def publish(self) -> Outgoing:
+        return []
+
+    def after_closing(self) -> None:
+        pass
+
+    def enable_frames(self) -> Outgoing:
+        return _outgoing(self.clients, lambda c: c.enable_frames())
+
+    def disable_frames(self) -> Outgoing:
+        return _outgoing(self.clients, lambda c: c.disable_frames())
+
+    def enable_unheard_frames(self) -> Outgoing:
+        """Enter motor mode again on the motors not heard from yet (a lost first frame)."""
+        unheard = [c for c in self.clients if c.state is None]
+        return _outgoing(unheard, lambda c: c.enable_frames())
+
+    def receive(self, bus: str, frame: FrameLike) -> None:
+        """Route one received frame to its motor client or sensor decoder; never raises on bad
+        bytes (they are counted, with the last problem kept in `counters.last_error`)."""
+        self.counters.received += 1
+        for client in self._clients_on.get(bus, ()):
+            if client.accepts(frame):
+                if client.answers_tick(frame):
+                    self._answered.add(id(client))
+                try:
+                    state = client.handle(frame)
+                except ProtocolError as exc:
+                    self._malformed(f"{bus}: reply for {client.joint.joint}: {exc}")
+                    return
+                if state is not None and state.error is not None:
+                    self.counters.driver_faults += 1
+                    self.counters.last_error = f"{client.joint.joint}: driver fault {state.error}"
+                return
+        if bus == self.sensor_bus and frame.arbitration_id in SENSOR_FRAME_IDS:
+            self._sensor(bus, frame)
+            return
+        self.counters.unknown += 1
+        self.counters.last_error = f"{bus}: frame {frame.arbitration_id:#05x} from no known node"
+
+    def _sensor(self, bus: str, frame: FrameLike) -> None:
+        try:
+            message = decode_sensor(frame, self._n_contacts)
+        except ProtocolError as exc:
+            self._malformed(f"{bus}: {exc}")
+            return
+        if isinstance(message, ContactSample):
+            self.contact, self._contact_fresh = message, True
+            return
+        assert isinstance(message, ImuOrientation | ImuRate)
+        jumps = self._imu.sequence_jumps
+        sample = self._imu.push(message)
+        self.counters.sequence_jumps += self._imu.sequence_jumps - jumps
+        if sample is not None:
+            self.imu, self._imu_fresh = sample, True
+
+    def _malformed(self, message: str) -> None:
+        self.counters.malformed += 1
+        self.counters.last_error = message
+
+    # --- state -------------------------------------------------------------------------------
+    @property
+    def ready(self) -> bool:
+        """Every motor and both sensor nodes have been heard from at least once."""
+        return (
+            all(c.state is not None for c in self.clients)
+            and self.imu is not None
+            and self.contact is not None
+        )
+
+    @property
+    def gated(self) -> bool:
+        """Every motor has answered, and both sensors published, since the last command."""
+        return len(self._answered) == len(self.clients) and self._imu_fresh and self._contact_fresh
+
+    @property
+    def quiescent(self) -> bool:
+        return False
+
+    @property
+    def waiting_for(self) -> str:
+        return "no full reply"
+
+    def finished(self, time_s: float) -> bool:
+        """A joint or sensor failed, and the stop commands have had their time."""
+        failed_s = self.health.failure_s
+        return failed_s is not None and time_s - failed_s >= STOP_GRACE_S
+
+    # --- the tick ----------------------------------------------------------------------------
+    def cycle(self, time_s: float) -> Outgoing:
+        """Estimate, plan, solve; the torque commands of this tick. Once a joint or sensor has
+        failed (`health.failure`), every tick's frames are the stop commands. Before every
+        motor and sensor has been heard (a lost first frame on a lossy bus), enter motor mode
+        is sent again to the silent motors every `ENABLE_RETRY_TICKS`."""
+        self._cycles += 1
+        if not self.ready:
+            retry = self._cycles % ENABLE_RETRY_TICKS == 0
+            return self.enable_unheard_frames() if retry else []
+        assert self.imu is not None and self.contact is not None
+        started = time.perf_counter()
+        clients = self.clients
+        answered = [id(c) in self._answered for c in clients]
+        sensors = {"imu": self._imu_fresh, "contact": self._contact_fresh}
+        ages = self.health.ages_s(time_s, answered, sensors)
+        self._answered.clear()
+        self._imu_fresh = self._contact_fresh = False
+        if self.health.failure is not None:
+            return self.disable_frames()
+        states = [c.state for c in clients]
+        joint_qd = np.array([s.velocity_rad_s for s in states if s is not None])
+        joint_q = np.array([s.position_rad for s in states if s is not None]) + joint_qd * ages
+        q, v = self.estimator.estimate(
+            joint_q,
+            joint_qd,
+            self.imu.orientation_wxyz,
+            self.imu.angular_velocity_rad_s,
+            self.brain.stance,
+        )
+        terms = self.brain.robot.compute(q, v)
+        estimated = time.perf_counter()
+        contact = {side: self.contact.contact[i] for side, i in self._contact_index.items()}
+        tau = self.brain.tick(time_s, terms, joint_qd, contact)
+        done = time.perf_counter()
+        qp = self.brain.last_qp_time_s
+        self.times.estimate_s.append(estimated - started)
+        self.times.plan_s.append(done - estimated - qp)
+        self.times.qp_s.append(qp)
+        reported = [
+            s.torque_nm if s is not None and fresh else float("nan")
+            for s, fresh in zip(states, answered, strict=True)
+        ]
+        again = [clients[i] for i in self.health.not_driving(self._last_tau, reported)]
+        for client in again:
+            self.health.reenabled(time_s, client.joint.joint)
+        outgoing = _outgoing(again, lambda c: c.enable_frames())
+        self._last_tau = tau
+        outgoing += [
+            (c.joint.bus, frame)
+            for c, t in zip(clients, tau, strict=True)
+            for frame in c.torque_frames(float(t))
+        ]
+        return outgoing
+
+
+def _outgoing(
+    clients: Sequence[MotorClient], frames_of: Callable[[MotorClient], list[CanFrame]]
+) -> Outgoing:
+    """Each client's frames (`frames_of(client)`), on its bus, in order."""
+    return [(c.joint.bus, f) for c in clients for f in frames_of(c)]

@@ -1,0 +1,1 @@
+"""Nodes, clocks, the one loop, the lifecycle and the launchers."""

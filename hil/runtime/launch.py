@@ -1,0 +1,389 @@
+"""`hil run`: the rig and the controller node launched together, watched and stopped.
+
+Where they run depends on the bus: over udp_multicast or socketcan each is its own process
+(spawned, not forked: a fresh interpreter, no inherited MuJoCo or solver state, and it dies
+with its launcher, `hil.runtime.lifetime`); over python-can's virtual bus, which exists inside
+one process, they share it: lock-step ticks interleaved in one thread, real time as two
+threads. Either way they talk only CAN. The launcher hands each its config, shares a stop flag
+(set by the rig when the robot falls, by a node that fails, or by Ctrl-C) and collects their
+reports; it never relays frames.
+
+If the controller dies, nothing tells the drivers but the silence: their command timeout zeroes
+the torques, the rig (lock-step) notices the lost peer and steps on until they have.
+"""
+
+import multiprocessing as mp
+import os
+import queue
+import threading
+import time
+import uuid
+from collections.abc import Callable
+from multiprocessing.process import BaseProcess
+from pathlib import Path
+from typing import Any
+
+from hil.bus.ports import BusConfig, BusPort, open_ports
+from hil.bus.timing.clock import SimClock
+from hil.config.experiment import Experiment
+from hil.errors import ConfigError, HilError, PeerLost
+from hil.runtime.clocks import Clock, LockstepClock, RealtimeClock, SimulatedClock
+from hil.runtime.lifetime import die_with_parent
+from hil.runtime.loop import NodeLoop, run_loops
+from hil.runtime.node import NodeError, StopFlag
+from hil.runtime.result import HilResult
+from hil.telemetry.recorder_process import RecorderProcess
+
+IN_PROCESS_CLOSING_S = 0.05
+"""One thread: the stop frames are queued before the rig looks, so its closing is short."""
+JOIN_TIMEOUT_S = 10.0
+ROLES = ("rig", "controller")
+
+Beat = Callable[[int], None] | None
+"""Called with the tick count every 100 ticks (health and progress)."""
+
+
+def n_ticks(experiment: Experiment) -> int:
+    return round(experiment.walk.duration_s / experiment.walk.dt_s)
+
+
+def node_loop(
+    role: str,
+    experiment: Experiment,
+    ports: dict[str, BusPort],
+    stop: StopFlag,
+    beat: Beat,
+    run_id: str,
+    can_log: str | None,
+    options: dict[str, Any],
+) -> NodeLoop:
+    """One node of the experiment on its ports. Imported by role, so that a controller process
+    never imports the rig (nor MuJoCo)."""
+    if role == "rig":
+        from hil.rig.node import rig_loop
+
+        return rig_loop(experiment, ports, stop, beat, run_id)
+    from hil.robot.report import controller_loop
+
+    return controller_loop(experiment, ports, stop, beat, run_id, can_log, options)
+
+
+def node_report(loop: NodeLoop) -> Any:
+    if loop.node.role == "rig":
+        from hil.rig.node import rig_report
+
+        return rig_report(loop)
+    from hil.robot.report import controller_report
+
+    return controller_report(loop)
+
+
+def own_clock(experiment: Experiment) -> Clock:
+    """The clock of a node that runs alone (its own process or thread)."""
+    if experiment.mode == "lockstep":
+        return LockstepClock(experiment.startup_timeout_s, experiment.peer_timeout_s)
+    return RealtimeClock(experiment.startup_timeout_s)
+
+
+def await_subscribers(loop: NodeLoop, experiment: Experiment) -> None:
+    """With telemetry.wait_for_subscribers_s set, hold the first tick until every key is heard."""
+    timeout = experiment.telemetry.wait_for_subscribers_s
+    if loop.telemetry is not None and timeout > 0:
+        loop.telemetry.wait_for_subscribers(timeout)
+
+
+def _node_process(
+    role: str,
+    experiment_json: str,
+    bus_json: str,
+    results: Any,
+    stop: Any,
+    rig_ready: Any,
+    beat: Any,
+    run_id: str,
+    can_log: str | None,
+    options: dict[str, Any],
+    parent_pid: int,
+) -> None:
+    """A spawned node: open its ports, run, put ("report"|"error", role, payload) on `results`."""
+    die_with_parent(parent_pid)
+    try:
+        experiment = Experiment.model_validate_json(experiment_json)
+        ports = open_ports(BusConfig.model_validate_json(bus_json), role, experiment.faults)
+
+        def heartbeat(tick: int) -> None:
+            beat.value = tick
+
+        loop: NodeLoop | None = None
+        try:
+            loop = node_loop(role, experiment, ports, stop, heartbeat, run_id, can_log, options)
+            if role == "rig":
+                rig_ready.set()
+            else:
+                deadline = time.monotonic() + experiment.startup_timeout_s
+                while not rig_ready.wait(0.1):
+                    if stop.is_set() or time.monotonic() > deadline:
+                        raise PeerLost("the rig process never came up")
+            await_subscribers(loop, experiment)
+            run_loops([loop], own_clock(experiment), n_ticks(experiment))
+            results.put(("report", role, node_report(loop)))
+        finally:
+            if loop is not None:
+                loop.close()
+            else:
+                for port in ports.values():
+                    port.close()
+    except KeyboardInterrupt:
+        results.put(("error", role, NodeError("KeyboardInterrupt", "interrupted (Ctrl-C)")))
+    except Exception as exc:  # reported to the launcher, which exits non-zero
+        results.put(("error", role, NodeError.of(exc)))
+
+
+class HilSession:
+    """Start with `start()`, then `wait()` for the result, or `run()` for both; `processes` are
+    the spawned nodes (empty on the virtual bus)."""
+
+    def __init__(
+        self,
+        experiment: Experiment,
+        can_log: str | None = None,
+        progress: Callable[[int, int], None] | None = None,
+        record: Path | None = None,
+        **controller_options: Any,
+    ) -> None:
+        """`record`: an MCAP file for the run's telemetry (needs telemetry enabled)."""
+        if record is not None and not experiment.telemetry.enabled:
+            raise ConfigError("recording needs telemetry: telemetry.enabled is false")
+        self.record = record
+        self.experiment = experiment
+        wiring = experiment.load_wiring()
+        self.run_id = f"hil-{uuid.uuid4().hex[:8]}"
+        self.bus = experiment.bus.resolved(wiring.buses, self.run_id)
+        self.can_log = can_log
+        self.progress = progress
+        self.options = controller_options
+        self.processes: dict[str, BaseProcess] = {}
+        self._started = 0.0
+
+    # --- in one process (virtual bus) --------------------------------------------------------
+    def _run_in_process(self) -> HilResult:
+        experiment, n = self.experiment, n_ticks(self.experiment)
+        stop = threading.Event()
+        sim = SimClock() if experiment.simulated_bus else None
+        ports = {role: open_ports(self.bus, role, experiment.faults, sim) for role in ROLES}
+        progress = self.progress
+        beat = (lambda tick: progress(tick, n)) if progress is not None else None
+        errors: dict[str, NodeError] = {}
+        interrupted = False
+        loops: list[NodeLoop] = []
+        try:
+            for role in ROLES:
+                loops.append(
+                    node_loop(
+                        role,
+                        experiment,
+                        ports[role],
+                        stop,
+                        beat if role == "controller" else None,
+                        self.run_id,
+                        self.can_log,
+                        self.options,
+                    )
+                )
+            for loop in loops:
+                await_subscribers(loop, experiment)
+            if experiment.mode == "realtime":
+                self._threads(loops, errors)
+            elif sim is not None:
+                timed = [bus for p in ports["rig"].values() if (bus := p.timed) is not None]
+                run_loops(loops, SimulatedClock(sim, timed), n)
+            else:
+                clock = LockstepClock(
+                    experiment.startup_timeout_s,
+                    experiment.peer_timeout_s,
+                    closing_wait_s=IN_PROCESS_CLOSING_S,
+                )
+                run_loops(loops, clock, n)
+        except HilError as exc:
+            errors["run"] = NodeError.of(exc)
+        except KeyboardInterrupt:  # the controller has sent its stop frames
+            interrupted = True
+            stop.set()
+        finally:
+            reports = {loop.node.role: node_report(loop) for loop in loops}
+            for loop in loops:
+                loop.close()
+            if len(loops) < len(ROLES):
+                for role in ROLES[len(loops) :]:
+                    for port in ports[role].values():
+                        port.close()
+        return self._result(reports, errors, interrupted)
+
+    def _threads(self, loops: list[NodeLoop], errors: dict[str, NodeError]) -> None:
+        """Real time on the virtual bus: each node on its own clock, in its own thread."""
+
+        def run(loop: NodeLoop) -> None:
+            try:
+                run_loops(
+                    [loop],
+                    RealtimeClock(self.experiment.startup_timeout_s),
+                    n_ticks(self.experiment),
+                )
+            except Exception as exc:  # surfaced in the result
+                errors[loop.node.role] = NodeError.of(exc)
+                loop.stop.set()
+
+        threads = [threading.Thread(target=run, args=(loop,)) for loop in loops]
+        for thread in threads:
+            thread.start()
+        try:
+            for thread in threads:
+                thread.join()
+        except KeyboardInterrupt:  # both threads see the stop flag, send their stop frames, end
+            loops[0].stop.set()
+            for thread in threads:
+                thread.join()
+            raise
+
+    # --- as processes ------------------------------------------------------------------------
+    def start(self) -> None:
+        """Spawn the two node processes (udp_multicast, socketcan); on a failed start, none is
+        left running."""
+        if self.bus.kind == "virtual":
+            raise HilError("the virtual bus runs in one process: call run(), not start()")
+        context = mp.get_context("spawn")
+        self._results = context.Queue()
+        self._stop = context.Event()
+        self._rig_ready = context.Event()  # kept: children unpickle it after start() returns
+        self._beats = {role: context.Value("l", 0) for role in ROLES}
+        self._started = time.perf_counter()
+        try:
+            for role in ROLES:
+                process = context.Process(
+                    target=_node_process,
+                    name=f"hil-{role}",
+                    args=(
+                        role,
+                        self.experiment.model_dump_json(),
+                        self.bus.model_dump_json(),
+                        self._results,
+                        self._stop,
+                        self._rig_ready,
+                        self._beats[role],
+                        self.run_id,
+                        self.can_log,
+                        self.options,
+                        os.getpid(),
+                    ),
+                )
+                process.start()
+                self.processes[role] = process
+        except BaseException:
+            self._reap()
+            raise
+
+    def ticks(self, role: str) -> int:
+        """The last heartbeat of a spawned node ("rig" or "controller"): ticks done, per 100."""
+        return int(self._beats[role].value)
+
+    def wait(self) -> HilResult:
+        """Collect both reports, watching health: a node that dies without one is reported by
+        its exit code; Ctrl-C sets the stop flag, then waits for both to close."""
+        reports: dict[str, Any] = {}
+        errors: dict[str, NodeError] = {}
+        interrupted = False
+        n = n_ticks(self.experiment)
+        try:
+            while len(reports) + len(errors) < len(ROLES):
+                try:
+                    kind, role, payload = self._results.get(timeout=0.5)
+                    (reports if kind == "report" else errors)[role] = payload
+                    if kind == "error":
+                        self._stop.set()
+                except queue.Empty:
+                    self._check_alive(reports, errors)
+                    if self.progress is not None:
+                        self.progress(self.ticks("controller"), n)
+                except KeyboardInterrupt:
+                    interrupted = True
+                    self._stop.set()
+        finally:
+            self._reap()
+        return self._result(reports, errors, interrupted)
+
+    def _check_alive(self, reports: dict[str, Any], errors: dict[str, NodeError]) -> None:
+        for role, process in self.processes.items():
+            if role not in reports and role not in errors and not process.is_alive():
+                try:  # a report put just before exit may still be in flight
+                    kind, done_role, payload = self._results.get(timeout=0.2)
+                    (reports if kind == "report" else errors)[done_role] = payload
+                except queue.Empty:
+                    why = f"{role} process died (exit code {process.exitcode})"
+                    errors[role] = NodeError("ProcessDied", why)
+                    self._stop.set()
+
+    def _reap(self) -> None:
+        """Every spawned node ends: told to stop, then joined, then terminated, then killed."""
+        if hasattr(self, "_stop"):
+            self._stop.set()
+        for process in self.processes.values():
+            process.join(JOIN_TIMEOUT_S)
+            if process.is_alive():
+                process.terminate()
+                process.join(JOIN_TIMEOUT_S)
+            if process.is_alive():
+                process.kill()
+                process.join()
+
+    def run(self) -> HilResult:
+        """The whole run; with `record`, a recorder process is up before the first tick (the
+        nodes wait until it hears every key) and finishes its file after the last."""
+        recorder = None
+        if self.record is not None:
+            recorder = RecorderProcess(self.record, list(self.experiment.telemetry.listen.values()))
+            recorder.start()
+            telemetry = self.experiment.telemetry.model_copy(
+                update={
+                    "wait_for_subscribers_s": max(
+                        30.0, self.experiment.telemetry.wait_for_subscribers_s
+                    )
+                }
+            )
+            self.experiment = self.experiment.model_copy(update={"telemetry": telemetry})
+        try:
+            if self.bus.kind == "virtual":
+                self._started = time.perf_counter()
+                result = self._run_in_process()
+            else:
+                self.start()
+                result = self.wait()
+        finally:
+            recording_error = None
+            if recorder is not None:
+                try:
+                    summary = recorder.stop()
+                except HilError as exc:  # the run's own result is still worth reporting
+                    recording_error = NodeError.of(exc)
+        if recorder is not None:
+            if recording_error is None:
+                result.recording = summary
+            else:
+                result.errors["recorder"] = recording_error
+        return result
+
+    def _result(
+        self, reports: dict[str, Any], errors: dict[str, NodeError], interrupted: bool
+    ) -> HilResult:
+        rig, controller = reports.get("rig"), reports.get("controller")
+        for role, report in (("rig", rig), ("controller", controller)):
+            if report is not None and report.error:
+                errors.setdefault(role, report.error)
+        return HilResult(
+            self.experiment,
+            self.bus,
+            rig,
+            controller,
+            errors,
+            time.perf_counter() - self._started,
+            interrupted,
+        )

@@ -1,0 +1,42 @@
+"""A spawned process never outlives its launcher: on Linux the kernel sends it SIGTERM the
+moment the launcher dies (`prctl(PR_SET_PDEATHSIG)`, which a SIGKILL of the launcher cannot
+skip), and SIGTERM unwinds the process like Ctrl-C does, so that its `finally` blocks still
+send the stop frames and close their files. Elsewhere a watchdog thread polls the parent."""
+
+import ctypes
+import os
+import signal
+import sys
+import threading
+import time
+from types import FrameType
+
+PR_SET_PDEATHSIG = 1
+WATCHDOG_PERIOD_S = 0.2
+
+
+class LauncherGone(KeyboardInterrupt):
+    """Raised in a spawned process by SIGTERM (its launcher died, or it was told to end):
+    a KeyboardInterrupt, so that it unwinds the way Ctrl-C does."""
+
+
+def _terminate(signum: int, frame: FrameType | None) -> None:
+    raise LauncherGone(f"signal {signum}: the launcher is gone")
+
+
+def die_with_parent(parent_pid: int) -> None:
+    """Call first thing in a spawned process, with the launcher's pid."""
+    signal.signal(signal.SIGTERM, _terminate)
+    if sys.platform.startswith("linux"):
+        libc = ctypes.CDLL(None, use_errno=True)
+        libc.prctl(PR_SET_PDEATHSIG, signal.SIGTERM)
+    else:
+        threading.Thread(target=_watch, args=(parent_pid,), daemon=True).start()
+    if os.getppid() != parent_pid:  # died before the request took effect
+        os.kill(os.getpid(), signal.SIGTERM)
+
+
+def _watch(parent_pid: int) -> None:
+    while os.getppid() == parent_pid:
+        time.sleep(WATCHDOG_PERIOD_S)
+    os.kill(os.getpid(), signal.SIGTERM)
