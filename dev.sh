@@ -2,7 +2,8 @@
 # One entry point for a fresh machine: creates .venv, installs the project, then runs a job.
 #   ./dev.sh run [ARGS...]   the main job (`hil ARGS...`, default: `hil run`, the walker walking
 #                            over CAN on the virtual bus)
-#   ./dev.sh test [PYTEST ARGS...]   lint (ruff), type-check (mypy) and the test suite (pytest)
+#   ./dev.sh test [PYTEST ARGS...]   lint (ruff), type-check (mypy), the import contract
+#                            (import-linter) and the test suite (pytest)
 #   ./dev.sh bench           the benchmarks, printed as tables
 set -euo pipefail
 cd "$(dirname "$0")"
@@ -31,6 +32,7 @@ case "$job" in
         "$VENV/bin/ruff" check .
         "$VENV/bin/ruff" format --check .
         "$VENV/bin/mypy"
+        "$VENV/bin/lint-imports"
         exec "$VENV/bin/pytest" "$@"
         ;;
     bench)

@@ -12,10 +12,10 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from hil.bus.ports import free_udp_port
 from hil.bus.timing.clock import SimClock
 from hil.bus.timing.frame_bits import frame_bits, stuff_count
 from hil.bus.timing.timed_bus import TimedBus
+from hil.ports import free_udp_port
 
 
 def _msg(can_id: int, data: bytes, **flags: bool) -> can.Message:

@@ -13,7 +13,6 @@ own tags on receipt.
 
 import errno
 import os
-import socket
 import time
 from dataclasses import dataclass
 from typing import Any, Literal
@@ -26,6 +25,7 @@ from hil.bus.timing.faults import Faults
 from hil.bus.timing.medium import to_message
 from hil.bus.timing.timed_bus import DEFAULT_TX_QUEUE_FRAMES, TimedBus
 from hil.errors import BusError
+from hil.ports import free_udp_port
 from motor_models.frames import CanFrame
 
 BusKind = Literal["virtual", "udp_multicast", "socketcan"]
@@ -88,24 +88,6 @@ class BusConfig(BaseModel):
         if self.kind == "udp_multicast" and port is None:
             port = free_udp_port(len(buses))
         return self.model_copy(update={"channels": channels, "udp_port": port})
-
-
-def free_udp_port(count: int = 1) -> int:
-    """A first port such that it and the `count - 1` after it are free on this host now."""
-    for _ in range(100):
-        with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as probe:
-            probe.bind(("", 0))
-            first: int = probe.getsockname()[1]
-        if first + count > 65536:
-            continue
-        try:
-            for port in range(first, first + count):
-                with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as check:
-                    check.bind(("", port))
-        except OSError:
-            continue
-        return first
-    raise BusError(f"no {count} consecutive free UDP ports found")
 
 
 @dataclass(slots=True)

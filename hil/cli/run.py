@@ -100,6 +100,10 @@ def run(
         f"mode: {experiment.mode}",
         err=True,
     )
+    telemetry = session.experiment.telemetry
+    if telemetry.enabled:
+        endpoints = " ".join(f"--connect {e}" for e in telemetry.listen.values())
+        click.echo(f"telemetry: hil telemetry echo {endpoints}", err=True)
     with click.progressbar(length=100, label="running", file=sys.stderr) as bar:
         shown = [0]
 

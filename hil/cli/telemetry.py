@@ -10,15 +10,15 @@ import numpy as np
 
 from hil.telemetry.record import read_recording, record
 from hil.telemetry.schema import to_json_values
-from hil.telemetry.subscribe import DEFAULT_CONNECT, Subscription
+from hil.telemetry.subscribe import Subscription
 
 _connect = click.option(
     "--connect",
     "connect",
     multiple=True,
-    default=DEFAULT_CONNECT,
-    show_default=True,
-    help="Zenoh endpoint of a node or router (repeatable).",
+    required=True,
+    help="Zenoh endpoint of a node or router (repeatable); `hil run` prints its nodes' "
+    "endpoints when it starts.",
 )
 _key = click.option("--key", default="hil/**", show_default=True, help="Key expression to follow.")
 _duration = click.option(

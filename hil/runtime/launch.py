@@ -155,6 +155,10 @@ class HilSession:
         if record is not None and not experiment.telemetry.enabled:
             raise ConfigError("recording needs telemetry: telemetry.enabled is false")
         self.record = record
+        if experiment.telemetry.enabled:  # every run its own ports, unless the file fixes them
+            experiment = experiment.model_copy(
+                update={"telemetry": experiment.telemetry.resolved()}
+            )
         self.experiment = experiment
         wiring = experiment.load_wiring()
         self.run_id = f"hil-{uuid.uuid4().hex[:8]}"

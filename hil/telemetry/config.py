@@ -8,8 +8,9 @@ import zenoh
 from pydantic import BaseModel, ConfigDict, Field
 
 from hil.errors import HilError
+from hil.ports import free_tcp_ports
 
-DEFAULT_LISTEN = {"controller": "tcp/127.0.0.1:7460", "rig": "tcp/127.0.0.1:7461"}
+ROLES = ("controller", "rig")
 
 
 class TelemetryConfig(BaseModel):
@@ -19,8 +20,10 @@ class TelemetryConfig(BaseModel):
     prefix: str = Field("hil", pattern=r"^[A-Za-z0-9_-]+$")
     robot: str | None = Field(None, pattern=r"^[A-Za-z0-9_-]+$")
     """The robot's key segment; default: the robot description's name."""
-    listen: dict[str, str] = Field(default_factory=lambda: dict(DEFAULT_LISTEN))
-    """Endpoint each node listens on (subscribers connect here): keys `controller`, `rig`."""
+    listen: dict[Literal["controller", "rig"], str] = Field(default_factory=dict)
+    """Endpoint each node listens on (subscribers connect here): keys `controller`, `rig`. A
+    node not named listens on a free local port picked per run (`resolved`), which the run's
+    banner and its nodes' info queryables say."""
     connect: list[str] = Field(default_factory=list)
     """Endpoints every node also connects to (a zenoh router, a recorder listening)."""
     congestion: Literal["auto", "drop", "block"] = "auto"
@@ -29,6 +32,14 @@ class TelemetryConfig(BaseModel):
     wait_for_subscribers_s: float = Field(0.0, ge=0.0)
     """Before the first tick, wait up to this long for every publisher to reach a subscriber
     (set by `hil run --record`, so that the recording starts with the run)."""
+
+    def resolved(self) -> "TelemetryConfig":
+        """Every node given an endpoint: a free `tcp/127.0.0.1` port each where none is set."""
+        missing = [role for role in ROLES if role not in self.listen]
+        ports = free_tcp_ports(len(missing)) if missing else []
+        listen: dict[str, str] = {role: e for role, e in self.listen.items()}
+        listen.update((r, f"tcp/127.0.0.1:{p}") for r, p in zip(missing, ports, strict=True))
+        return self.model_copy(update={"listen": listen})
 
 
 CONNECT_RETRY = "{period_init_ms: 100, period_max_ms: 200, period_increase_factor: 2}"
@@ -53,5 +64,6 @@ def open_session(listen: list[str], connect: list[str]) -> zenoh.Session:
     except zenoh.ZError as exc:
         raise HilError(
             f"cannot open a Zenoh session (listen {listen}, connect {connect}): {exc} "
-            "(is another run using these ports? set telemetry.listen in the experiment)"
+            "(is another program using these ports? leave telemetry.listen unset and every run "
+            "picks free ones)"
         ) from exc

@@ -14,10 +14,8 @@ from dataclasses import dataclass, field
 
 import zenoh
 
-from hil.telemetry.config import DEFAULT_LISTEN, open_session
+from hil.telemetry.config import open_session
 from hil.telemetry.schema import Telemetry, TelemetryError, decode
-
-DEFAULT_CONNECT = tuple(DEFAULT_LISTEN.values())
 
 
 @dataclass
