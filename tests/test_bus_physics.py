@@ -155,7 +155,11 @@ def test_real_time_over_udp_processes_on_timed_buses_reports_each_bus() -> None:
     controller = result.controller
     assert not result.errors and controller is not None and controller.failure is None
     assert set(controller.buses) == {"can0", "can1"}
+    assert controller.ticks > 0
     for bus, load in controller.buses.items():
         sent_and_heard = controller.ports[bus]["sent"] + controller.ports[bus]["received"]
-        assert load.frames >= 0.99 * sent_and_heard > 1000  # the other process's counted too
+        # each tick sends a command to each of the bus's two motors and hears their replies:
+        # a floor from the run's own ticks, however many this machine's wall clock allowed
+        assert sent_and_heard >= 2 * controller.ticks
+        assert load.frames >= 0.99 * sent_and_heard  # the other process's counted too
         assert 0.05 < load.load < 1.0 and load.latency_p50_s >= 101e-6  # ≥ one 6-byte reply

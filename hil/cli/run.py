@@ -96,7 +96,8 @@ def run(
         raise click.BadParameter("needs a timed bus: give --bitrate", param_hint="--bus-plot")
     session = HilSession(experiment, can_log=str(can_log) if can_log else None, record=record)
     click.echo(
-        f"bus: {session.bus.kind} ({', '.join(session.bus.channels.values())}), "
+        f"run: {session.run_id}, bus: {session.bus.kind} "
+        f"({', '.join(session.bus.channels.values())}), "
         f"mode: {experiment.mode}",
         err=True,
     )

@@ -28,7 +28,7 @@ from hil.bus.timing.clock import SimClock
 from hil.config.experiment import Experiment
 from hil.errors import ConfigError, HilError, PeerLost
 from hil.runtime.clocks import Clock, LockstepClock, RealtimeClock, SimulatedClock
-from hil.runtime.lifetime import die_with_parent
+from hil.runtime.lifetime import LauncherGone, die_with_parent
 from hil.runtime.loop import NodeLoop, run_loops
 from hil.runtime.node import NodeError, StopFlag
 from hil.runtime.result import HilResult
@@ -133,6 +133,8 @@ def _node_process(
             else:
                 for port in ports.values():
                     port.close()
+    except LauncherGone:
+        results.cancel_join_thread()  # nobody reads any more: exit without flushing the queue
     except KeyboardInterrupt:
         results.put(("error", role, NodeError("KeyboardInterrupt", "interrupted (Ctrl-C)")))
     except Exception as exc:  # reported to the launcher, which exits non-zero

@@ -31,7 +31,7 @@ class RecordingSummary:
 def _recorder_main(
     path: str, connect: list[str], ready: Any, stop: Any, results: Any, parent_pid: int
 ) -> None:
-    from hil.runtime.lifetime import die_with_parent
+    from hil.runtime.lifetime import LauncherGone, die_with_parent
     from hil.telemetry.record import record
     from hil.telemetry.subscribe import Subscription
 
@@ -42,6 +42,10 @@ def _recorder_main(
         interrupted = False
         try:
             record(Path(path), subscription, stop.is_set)
+        except LauncherGone:  # record() has finished the file; nobody waits for a summary
+            results.cancel_join_thread()
+            subscription.close()
+            return
         except KeyboardInterrupt:  # record() has finished the file
             interrupted = True
         accounts = subscription.accounts.values()

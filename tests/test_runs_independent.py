@@ -1,0 +1,113 @@
+"""Runs on one host never collide, and no node outlives its launcher: two `hil run` started at
+the same moment both walk, each recording only its own run; a launcher killed with SIGKILL
+takes its nodes and its recorder along, and the recording is finished."""
+
+import json
+import os
+import re
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+from mcap.reader import make_reader
+
+from hil.telemetry.record import read_recording
+
+HIL = [sys.executable, "-c", "from hil.cli import main; main()"]
+RUN_TIMEOUT_S = 600.0
+
+
+def _start(*args: str) -> subprocess.Popen[str]:
+    return subprocess.Popen(
+        [*HIL, "run", *args],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        start_new_session=True,
+        env={**os.environ, "MPLBACKEND": "Agg"},
+    )
+
+
+def _finish(process: subprocess.Popen[str]) -> tuple[str, str]:
+    try:
+        out, err = process.communicate(timeout=RUN_TIMEOUT_S)
+    finally:
+        if process.poll() is None:
+            os.killpg(process.pid, signal.SIGKILL)
+    return out, err
+
+
+def _run_id(stderr: str) -> str:
+    match = re.search(r"run: (hil-[0-9a-f]{8})", stderr)
+    assert match, stderr
+    return match.group(1)
+
+
+def test_two_runs_started_at_once_both_walk() -> None:
+    runs = [_start("--duration", "2") for _ in range(2)]
+    outcomes = [_finish(run) for run in runs]
+    for run, (out, err) in zip(runs, outcomes, strict=True):
+        assert run.returncode == 0, (out, err)
+        assert "walked" in out
+    assert _run_id(outcomes[0][1]) != _run_id(outcomes[1][1])
+
+
+def test_two_recorded_udp_runs_at_once_each_record_only_their_own(tmp_path: Path) -> None:
+    paths = [tmp_path / f"run{i}.mcap" for i in range(2)]
+    runs = [
+        _start("--bus", "udp_multicast", "--duration", "2", "--record", str(path)) for path in paths
+    ]
+    outcomes = [_finish(run) for run in runs]
+    ids = []
+    for run, (out, err), path in zip(runs, outcomes, paths, strict=True):
+        assert run.returncode == 0, (out, err)
+        assert "walked" in out and "0 lost" in out, out
+        recording = read_recording(path)
+        info = {role: json.loads(text) for role, text in recording.metadata["run_info"].items()}
+        assert set(info) == {"controller", "rig"}
+        assert {node["run_id"] for node in info.values()} == {_run_id(err)}
+        joints = recording.messages["hil/rabbit/joints/command"]
+        sequences = [m["sequence"] for m in joints]
+        assert sequences == list(range(len(sequences))), "another run's messages, or a gap"
+        assert 1990 <= len(sequences) <= 2000  # one run's 2 s at 1 kHz, not two runs'
+        ids.append(_run_id(err))
+    assert ids[0] != ids[1]
+
+
+def _group_members(pgid: int) -> list[str]:
+    listing = subprocess.run(
+        ["ps", "-o", "pid=,args=", "-g", str(pgid)], capture_output=True, text=True
+    )
+    return [line.strip() for line in listing.stdout.splitlines() if line.strip()]
+
+
+def _wait_until(condition: object, timeout_s: float, what: str) -> None:
+    deadline = time.monotonic() + timeout_s
+    while not condition():  # type: ignore[operator]
+        if time.monotonic() > deadline:
+            pytest.fail(f"waited {timeout_s:g} s for {what}")
+        time.sleep(0.05)
+
+
+def test_a_launcher_killed_with_sigkill_leaves_no_process_and_a_finished_recording(
+    tmp_path: Path,
+) -> None:
+    path = tmp_path / "killed.mcap"
+    run = _start("--bus", "udp_multicast", "--duration", "120", "--record", str(path))
+    try:
+        # the recorder writes as soon as the nodes publish: the run is walking
+        _wait_until(lambda: path.exists() and path.stat().st_size > 50_000, 300, "a recording")
+        assert len(_group_members(run.pid)) >= 4, _group_members(run.pid)  # launcher + 3
+        os.kill(run.pid, signal.SIGKILL)  # the launcher only, as an OOM killer would
+        run.wait(timeout=10)
+        _wait_until(lambda: not _group_members(run.pid), 30, "the nodes and the recorder to end")
+    finally:
+        if _group_members(run.pid):
+            os.killpg(run.pid, signal.SIGKILL)
+    with path.open("rb") as file:
+        summary = make_reader(file).get_summary()
+    assert summary is not None and summary.statistics is not None  # the file was finished
+    assert summary.statistics.message_count > 1000
