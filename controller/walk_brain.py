@@ -12,26 +12,12 @@ from numpy.typing import NDArray
 
 from controller.robot_description import RobotDescription
 from controller.robot_model import ModelTerms, RobotModel
-from controller.task import Diagnostics
-from controller.walk_run import WalkConfig, WalkLog
+from controller.walk_run import WalkConfig, WalkLog, WalkTick
 from controller.walking import WalkingController
 from motor_models.envelope import TorqueEnvelope
 
 FloatArray = NDArray[np.float64]
 _NAN4 = np.full(4, np.nan)
-
-
-class _Recorder:
-    def __init__(self) -> None:
-        self.rows: dict[str, list[object]] = {}
-
-    def add(self, **values: object) -> None:
-        for key, value in values.items():
-            self.rows.setdefault(key, []).append(value)
-
-    def array(self, key: str, dtype: type = np.float64) -> NDArray:  # type: ignore[type-arg]
-        """The column as an array (empty when no tick was recorded)."""
-        return np.asarray(self.rows.get(key, []), dtype=dtype)
 
 
 class WalkBrain:
@@ -59,15 +45,8 @@ class WalkBrain:
         )
         self.standing = True
         self._standby_q: FloatArray | None = None
-        self._record = _Recorder()
-        self.last_qp_time_s = 0.0
-        self.last_diagnostics: Diagnostics | None = None
-        """The QP's diagnostics of the last tick (None while standing)."""
-
-    def latest(self, key: str) -> object:
-        """The last recorded value of one column (t, stance, outputs, desired, clf, delta, ok,
-        lower, upper, speed, com_x, com_vx, stance_x, qd, tau, elapsed)."""
-        return self._record.rows[key][-1]
+        self.ticks: list[WalkTick] = []
+        """Every tick's record, in order (`log()` makes them columns)."""
 
     @property
     def stance(self) -> str:
@@ -80,9 +59,9 @@ class WalkBrain:
         terms: ModelTerms,
         joint_velocity_rad_s: FloatArray,
         contact: Mapping[str, bool],
-    ) -> FloatArray:
-        """Torques (N·m, actuated order) for this tick; the tick is recorded."""
-        config, walker, record = self.config, self.walker, self._record
+    ) -> WalkTick:
+        """This tick's record, torques (N·m, actuated order) included; it is kept in `ticks`."""
+        config, walker = self.config, self.walker
         started = time.perf_counter()
         joint_q = terms.q[self.robot.actuated_q_index]
         if self._standby_q is None:
@@ -90,69 +69,54 @@ class WalkBrain:
         if self.standing and time_s >= config.hold_s:
             self.standing = False
             walker.start(time_s, terms, stance="left")
-        self.last_qp_time_s = 0.0
-        self.last_diagnostics = None
         if self.standing:
             lower, upper = walker.controllers["left"].envelope.bounds(joint_velocity_rad_s)
             pd = config.standby_kp_nm_per_rad * (self._standby_q - joint_q) - (
                 config.standby_kd_nm_s_per_rad * joint_velocity_rad_s
             )
             tau = np.clip(pd, lower, upper)
-            record.add(stance=-1, outputs=_NAN4, desired=_NAN4, clf=np.nan, delta=np.nan, ok=True)
-            record.add(lower=lower, upper=upper)
+            stance, outputs, desired, clf, delta, ok = -1, _NAN4, _NAN4, np.nan, np.nan, True
+            iterations, fallback, qp_s = 0, False, 0.0
         else:
             step = walker.step(time_s, config.dt_s, config.target_speed_m_s(time_s), terms, contact)
             tau = step.torque_nm
             task, diag = step.result.task, step.result.diagnostics
-            self.last_qp_time_s = diag.solve_time_s + diag.build_time_s
-            self.last_diagnostics = diag
             desired = np.concatenate(
                 [step.desired[n].value for n in ("com_height", "torso_pitch", "swing_foot")]
             )
-            record.add(
-                stance=0 if step.stance == "left" else 1,
-                outputs=desired + task.y2_error,
-                desired=desired,
-                clf=diag.V,
-                delta=diag.delta,
-                ok=diag.success,
-                lower=task.tau_lower_nm,
-                upper=task.tau_upper_nm,
-            )
-        record.add(
-            t=time_s,
-            elapsed=time.perf_counter() - started,
-            speed=walker.planner.state.speed_m_s if walker.planner.state else 0.0,
-            com_x=terms.com_position[0],
-            com_vx=float((terms.com_jacobian @ terms.v)[0]),
-            stance_x=terms.frames[self.feet[self.stance]].position[0],
-            qd=joint_velocity_rad_s,
-            tau=tau,
+            stance, outputs = (0 if step.stance == "left" else 1), desired + task.y2_error
+            clf, delta, ok = diag.V, diag.delta, diag.success
+            lower, upper = task.tau_lower_nm, task.tau_upper_nm
+            iterations, fallback = diag.iterations, diag.fallback
+            qp_s = diag.solve_time_s + diag.build_time_s
+        planner = walker.planner
+        record = WalkTick(
+            time_s=time_s,
+            stance=stance,
+            speed_command_m_s=planner.state.speed_m_s if planner.state else 0.0,
+            com_x_m=float(terms.com_position[0]),
+            com_velocity_x_m_s=float((terms.com_jacobian @ terms.v)[0]),
+            stance_foot_x_m=float(terms.frames[self.feet[self.stance]].position[0]),
+            joint_velocity_rad_s=joint_velocity_rad_s,
+            torque_nm=tau,
+            torque_lower_nm=lower,
+            torque_upper_nm=upper,
+            outputs=outputs,
+            desired=desired,
+            clf_value=float(clf),
+            relaxation=float(delta),
+            qp_success=bool(ok),
+            qp_iterations=iterations,
+            qp_fallback=fallback,
+            qp_time_s=qp_s,
+            controller_time_s=time.perf_counter() - started,
+            phase=planner.phase(time_s) if planner.state else 0.0,
+            step_target_m=planner.state.target_m if planner.state else 0.0,
         )
-        torque: FloatArray = tau
-        return torque
+        self.ticks.append(record)
+        return record
 
     def log(self, fall_reason: str | None = None, fall_time_s: float | None = None) -> WalkLog:
-        record, planner = self._record, self.walker.planner
-        return WalkLog(
-            config=self.config,
-            time_s=record.array("t"),
-            stance=record.array("stance", np.int8),
-            speed_command_m_s=record.array("speed"),
-            com_x_m=record.array("com_x"),
-            com_velocity_x_m_s=record.array("com_vx"),
-            stance_foot_x_m=record.array("stance_x"),
-            joint_velocity_rad_s=record.array("qd"),
-            torque_nm=record.array("tau"),
-            torque_lower_nm=record.array("lower"),
-            torque_upper_nm=record.array("upper"),
-            outputs=record.array("outputs"),
-            desired=record.array("desired"),
-            clf_value=record.array("clf"),
-            relaxation=record.array("delta"),
-            qp_success=record.array("ok", np.bool_),
-            controller_time_s=record.array("elapsed"),
-            events=list(planner.state.events) if planner.state else [],
-            fall_reason=fall_reason,
-            fall_time_s=fall_time_s,
-        )
+        planner = self.walker.planner
+        events = list(planner.state.events) if planner.state else []
+        return WalkLog.of(self.config, self.ticks, events, fall_reason, fall_time_s)

@@ -1,8 +1,9 @@
 """A walking run's settings (part of an experiment file) and its per-tick log, shared by the
 direct loop and the HIL path."""
 
-from dataclasses import dataclass, field
-from typing import Literal
+from collections.abc import Sequence
+from dataclasses import dataclass, field, fields
+from typing import Any, Literal
 
 import numpy as np
 from numpy.typing import NDArray
@@ -76,9 +77,51 @@ def mean_speed_m_s(
     return float((x[-1] - x[0]) / (t[-1] - t[0]))
 
 
+_DTYPES: dict[str, type] = {
+    "stance": np.int8,
+    "qp_success": np.bool_,
+    "qp_fallback": np.bool_,
+    "qp_iterations": np.int64,
+}
+"""Columns that are not float64."""
+
+
+@dataclass(frozen=True, slots=True)
+class WalkTick:
+    """One tick of the walking controller, the record every consumer reads (the run's log,
+    telemetry, summaries, plots): a new signal is one field here. Units in the names; joint
+    arrays in the description's actuated order."""
+
+    time_s: float
+    stance: int
+    """0 left, 1 right, −1 standing (held by the gantry)."""
+    speed_command_m_s: float
+    com_x_m: float
+    com_velocity_x_m_s: float
+    stance_foot_x_m: float
+    joint_velocity_rad_s: FloatArray
+    torque_nm: FloatArray
+    torque_lower_nm: FloatArray
+    torque_upper_nm: FloatArray
+    outputs: FloatArray
+    """y (COM height, torso pitch, swing foot x, z); NaN while standing."""
+    desired: FloatArray
+    clf_value: float
+    relaxation: float
+    qp_success: bool
+    qp_iterations: int
+    qp_fallback: bool
+    qp_time_s: float
+    """QP build and solve (0 while standing)."""
+    controller_time_s: float
+    """The whole walking tick: gait, outputs, QP."""
+    phase: float
+    step_target_m: float
+
+
 @dataclass
 class WalkLog:
-    """Per-tick arrays and step events of one run."""
+    """Per-tick arrays (one per `WalkTick` field) and step events of one run."""
 
     config: WalkConfig
     time_s: FloatArray
@@ -97,10 +140,33 @@ class WalkLog:
     clf_value: FloatArray
     relaxation: FloatArray
     qp_success: NDArray[np.bool_]
+    qp_iterations: NDArray[np.int64]
+    qp_fallback: NDArray[np.bool_]
+    qp_time_s: FloatArray
     controller_time_s: FloatArray
+    phase: FloatArray
+    step_target_m: FloatArray
     events: list[StepEvent] = field(default_factory=list)
     fall_reason: str | None = None
     fall_time_s: float | None = None
+
+    @classmethod
+    def of(
+        cls,
+        config: WalkConfig,
+        ticks: Sequence[WalkTick],
+        events: list[StepEvent],
+        fall_reason: str | None = None,
+        fall_time_s: float | None = None,
+    ) -> "WalkLog":
+        """The ticks' records as columns (empty when no tick ran)."""
+        columns: dict[str, Any] = {
+            f.name: np.asarray([getattr(t, f.name) for t in ticks], _DTYPES.get(f.name, np.float64))
+            for f in fields(WalkTick)
+        }
+        return cls(
+            config, **columns, events=events, fall_reason=fall_reason, fall_time_s=fall_time_s
+        )
 
     @property
     def walking(self) -> NDArray[np.bool_]:

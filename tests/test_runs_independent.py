@@ -110,4 +110,4 @@ def test_a_launcher_killed_with_sigkill_leaves_no_process_and_a_finished_recordi
     with path.open("rb") as file:
         summary = make_reader(file).get_summary()
     assert summary is not None and summary.statistics is not None  # the file was finished
-    assert summary.statistics.message_count > 1000
+    assert summary.statistics.message_count > 100

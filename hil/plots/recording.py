@@ -51,7 +51,12 @@ def walk_log(recording: Recording) -> WalkLog:
         clf_value=column(qp, "clf_value"),
         relaxation=column(qp, "relaxation"),
         qp_success=column(qp, "qp_ok").astype(np.bool_),
+        qp_iterations=column(qp, "qp_iterations").astype(np.int64),
+        qp_fallback=np.zeros(n, dtype=np.bool_),
+        qp_time_s=column(qp, "qp_solve_s"),
         controller_time_s=column(qp, "tick_s"),
+        phase=column(gait, "phase"),
+        step_target_m=column(gait, "step_target_m"),
     )
 
 

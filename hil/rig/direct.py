@@ -45,7 +45,7 @@ def run_direct(
         if plant.held and t >= config.hold_s:
             plant.release()
         contact = {side: bool(measured.foot_contact[i]) for side, i in contact_index.items()}
-        tau = brain.tick(t, terms, measured.joint_velocity_rad_s, contact)
+        tau = brain.tick(t, terms, measured.joint_velocity_rad_s, contact).torque_nm
         plant.apply_torques(tau)
         plant.step()
         if k % 10 == 0:

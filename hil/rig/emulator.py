@@ -13,7 +13,7 @@ no torque from then on; a reset one starts again from its power-on state (out of
 """
 
 from collections.abc import Iterable
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import mujoco
 import numpy as np
@@ -35,16 +35,16 @@ FloatArray = NDArray[np.float64]
 AMBIENT_C = 25.0
 
 
-@dataclass
-class RigLog:
-    """Ground truth per rig tick (evaluation only: the controller never sees it)."""
+@dataclass(frozen=True, slots=True)
+class RigTick:
+    """One rig tick, ground truth (evaluation only: the controller never sees it): the state
+    at the tick's start and the joint torques the drivers applied over it (after their limits)."""
 
-    time_s: list[float] = field(default_factory=list)
-    com_x_m: list[float] = field(default_factory=list)
-    base_x_m: list[float] = field(default_factory=list)
-    torque_nm: list[FloatArray] = field(default_factory=list)
-    """Joint torques the drivers applied (after their limits)."""
-    joint_velocity_rad_s: list[FloatArray] = field(default_factory=list)
+    time_s: float
+    com_x_m: float
+    base_x_m: float
+    torque_nm: FloatArray
+    joint_velocity_rad_s: FloatArray
 
 
 class Rig:
@@ -73,7 +73,8 @@ class Rig:
         self._measured = self.plant.measure()
         self.tick = 0
         self.sequence = 0
-        self.log = RigLog()
+        self.ticks: list[RigTick] = []
+        """Every tick's record, in order."""
         self.fall_reason: str | None = None
         self.unaddressed = 0
         """Frames on a bus that no driver there is addressed by."""
@@ -180,12 +181,9 @@ class Rig:
                 self.events.append((t, f"{joint.joint}: driver reset (out of motor mode)"))
 
     def _record(self, t: float, tau: FloatArray) -> None:
-        log = self.log
-        log.time_s.append(t)
-        log.com_x_m.append(float(self.plant.com_position_m[0]))
-        log.base_x_m.append(float(self.plant.base_position_m[0]))
-        log.torque_nm.append(tau)
-        log.joint_velocity_rad_s.append(self._measured.joint_velocity_rad_s)
+        plant = self.plant
+        com_x, base_x = float(plant.com_position_m[0]), float(plant.base_position_m[0])
+        self.ticks.append(RigTick(t, com_x, base_x, tau, self._measured.joint_velocity_rad_s))
 
     def _check_fall(self) -> None:
         rotation = np.empty(9)

@@ -2,14 +2,14 @@
 its sensor nodes publish, its plant steps. What the runtime sees of the emulated robot."""
 
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 
 import can
 import numpy as np
 
 from hil.bus.ports import BusPort
 from hil.config.experiment import Experiment
-from hil.rig.emulator import Rig
+from hil.rig.emulator import Rig, RigTick
 from hil.runtime.loop import NodeLoop
 from hil.runtime.node import LoopStats, NodeError, Outgoing, StopFlag
 from hil.telemetry.nodes import RIG_TYPES
@@ -124,14 +124,9 @@ class RigNode:
         ]
 
     def ground_truth(self) -> dict[str, np.ndarray]:
-        log = self.rig.log
-        return {
-            "time_s": np.asarray(log.time_s),
-            "com_x_m": np.asarray(log.com_x_m),
-            "base_x_m": np.asarray(log.base_x_m),
-            "torque_nm": np.asarray(log.torque_nm),
-            "joint_velocity_rad_s": np.asarray(log.joint_velocity_rad_s),
-        }
+        """The rig's tick records as columns (`RigTick`'s fields)."""
+        ticks = self.rig.ticks
+        return {f.name: np.asarray([getattr(t, f.name) for t in ticks]) for f in fields(RigTick)}
 
 
 @dataclass
@@ -178,14 +173,9 @@ def rig_report(loop: NodeLoop) -> RigReport:
     node = loop.node
     assert isinstance(node, RigNode)
     rig = node.rig
-    truth = node.ground_truth()
     return RigReport(
         ticks=rig.tick,
-        time_s=truth["time_s"],
-        com_x_m=truth["com_x_m"],
-        base_x_m=truth["base_x_m"],
-        torque_nm=truth["torque_nm"],
-        joint_velocity_rad_s=truth["joint_velocity_rad_s"],
+        **node.ground_truth(),
         fall_reason=rig.fall_reason,
         fall_time_s=rig.time_s if rig.fall_reason else None,
         drivers=node.drivers(),

@@ -10,14 +10,14 @@ torque command per motor. Nothing here reads the simulator.
 
 import time
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
 
 from controller.estimation import LegOdometry
 from controller.walk_brain import WalkBrain
-from controller.walk_run import WalkConfig
+from controller.walk_run import WalkConfig, WalkTick
 from hil.config.wiring import Wiring
 from hil.robot.link_health import DEFAULT_STALE_LIMIT_S, LinkHealth
 from hil.robot.motor_client import MotorClient, make_client
@@ -55,15 +55,18 @@ class ControllerCounters:
     last_error: str = ""
 
 
-@dataclass
-class TickTimes:
-    """Where each tick's time went, seconds per tick."""
+@dataclass(frozen=True, slots=True)
+class ControllerTick:
+    """One computed tick of the controller node, the record its report and telemetry read: the
+    walking tick's record, the joint positions as the motors reported them, and where the
+    time went (the QP's share is `walk.qp_time_s`)."""
 
-    estimate_s: list[float] = field(default_factory=list)
-    plan_s: list[float] = field(default_factory=list)
+    walk: WalkTick
+    joint_position_rad: FloatArray
+    estimate_s: float
+    """Link health, leg odometry and the model terms."""
+    plan_s: float
     """Gait planner and the rest of the walking tick, QP excluded."""
-    qp_s: list[float] = field(default_factory=list)
-    """QP build and solve."""
 
 
 class ControllerNode:
@@ -105,7 +108,8 @@ class ControllerNode:
         self._answered: set[int] = set()
         self._imu_fresh = self._contact_fresh = False
         self.counters = ControllerCounters()
-        self.times = TickTimes()
+        self.ticks: list[ControllerTick] = []
+        """Every computed tick's record, in order."""
         self.health = LinkHealth([j.joint for j in wiring.joints], stale_limit_s)
         self._last_tau = np.zeros(len(self.clients))
 
@@ -242,12 +246,12 @@ class ControllerNode:
         terms = self.brain.robot.compute(q, v)
         estimated = time.perf_counter()
         contact = {side: self.contact.contact[i] for side, i in self._contact_index.items()}
-        tau = self.brain.tick(time_s, terms, joint_qd, contact)
+        walk = self.brain.tick(time_s, terms, joint_qd, contact)
+        tau = walk.torque_nm
         done = time.perf_counter()
-        qp = self.brain.last_qp_time_s
-        self.times.estimate_s.append(estimated - started)
-        self.times.plan_s.append(done - estimated - qp)
-        self.times.qp_s.append(qp)
+        positions = np.array([s.position_rad for s in states if s is not None])
+        plan_s = done - estimated - walk.qp_time_s
+        self.ticks.append(ControllerTick(walk, positions, estimated - started, plan_s))
         reported = [
             s.torque_nm if s is not None and fresh else float("nan")
             for s, fresh in zip(states, answered, strict=True)

@@ -71,9 +71,9 @@ def controller_report(loop: NodeLoop) -> ControllerReport:
     return ControllerReport(
         ticks=loop.ticks,
         walk=node.brain.log(),
-        estimate_s=np.asarray(node.times.estimate_s),
-        plan_s=np.asarray(node.times.plan_s),
-        qp_s=np.asarray(node.times.qp_s),
+        estimate_s=np.asarray([t.estimate_s for t in node.ticks]),
+        plan_s=np.asarray([t.plan_s for t in node.ticks]),
+        qp_s=np.asarray([t.walk.qp_time_s for t in node.ticks]),
         counters=asdict(node.counters),
         stats=loop.stats,
         ports=loop.port_counters(),

@@ -1,9 +1,7 @@
 """The controller node's telemetry: measurements, commands, QP, gait, buses (10 Hz), events."""
 
-import numpy as np
-
 from hil.bus.ports import BusPort
-from hil.robot.node import ControllerNode
+from hil.robot.node import ControllerNode, ControllerTick
 from hil.telemetry.nodes import NodeTelemetry
 from hil.telemetry.publisher import TelemetryPublisher
 from hil.telemetry.schema import BUSES, CONTROLLER, EVENTS, GAIT, JOINTS
@@ -23,50 +21,14 @@ class ControllerTelemetry(NodeTelemetry):
         self._ticks = 0
 
     def after_tick(self, time_s: float, ports: dict[str, BusPort]) -> None:
-        if not self.node.ready:  # no tick computed yet: nothing to report
-            return
-        node, brain, publish = self.node, self.node.brain, self.publisher.publish
-        states = [c.state for c in node.clients]
-        publish(
-            JOINTS.name,
-            time_s,
-            {
-                "position_rad": [s.position_rad if s else np.nan for s in states],
-                "velocity_rad_s": [s.velocity_rad_s if s else np.nan for s in states],
-                "torque_command_nm": brain.latest("tau"),
-                "torque_lower_nm": brain.latest("lower"),
-                "torque_upper_nm": brain.latest("upper"),
-            },
-        )
-        diag = brain.last_diagnostics
-        times = node.times
-        publish(
-            CONTROLLER.name,
-            time_s,
-            {
-                "outputs": brain.latest("outputs"),
-                "desired": brain.latest("desired"),
-                "clf_value": float(brain.latest("clf")),  # type: ignore[arg-type]
-                "relaxation": float(brain.latest("delta")),  # type: ignore[arg-type]
-                "qp_ok": int(bool(brain.latest("ok"))),
-                "qp_iterations": diag.iterations if diag else 0,
-                "qp_solve_s": brain.last_qp_time_s,
-                "tick_s": times.estimate_s[-1] + times.plan_s[-1] + times.qp_s[-1],
-            },
-        )
-        planner = brain.walker.planner
-        stance = int(brain.latest("stance"))  # type: ignore[call-overload]
-        publish(
-            GAIT.name,
-            time_s,
-            {
-                "phase": planner.phase(time_s) if planner.state else 0.0,
-                "stance": STANDING if stance < 0 else stance,
-                "step_target_m": planner.state.target_m if planner.state else 0.0,
-                "speed_command_m_s": float(brain.latest("speed")),  # type: ignore[arg-type]
-            },
-        )
-        self._events(time_s, diag is not None and diag.fallback)
+        """This tick's record, when the node computed one (not before every motor is heard,
+        nor after a failed joint: then only events and bus statistics)."""
+        node, publish = self.node, self.publisher.publish
+        ticks = node.ticks
+        fresh = bool(ticks) and ticks[-1].walk.time_s == time_s
+        if fresh:
+            self._tick(ticks[-1])
+        self._events(time_s, fresh and ticks[-1].walk.qp_fallback)
         self._ticks += 1
         if self._ticks % BUS_STATS_EVERY == 0:
             publish(
@@ -79,6 +41,44 @@ class ControllerTelemetry(NodeTelemetry):
                     "unknown": node.counters.unknown,
                 },
             )
+
+    def _tick(self, tick: ControllerTick) -> None:
+        walk, publish, time_s = tick.walk, self.publisher.publish, tick.walk.time_s
+        publish(
+            JOINTS.name,
+            time_s,
+            {
+                "position_rad": tick.joint_position_rad,
+                "velocity_rad_s": walk.joint_velocity_rad_s,
+                "torque_command_nm": walk.torque_nm,
+                "torque_lower_nm": walk.torque_lower_nm,
+                "torque_upper_nm": walk.torque_upper_nm,
+            },
+        )
+        publish(
+            CONTROLLER.name,
+            time_s,
+            {
+                "outputs": walk.outputs,
+                "desired": walk.desired,
+                "clf_value": walk.clf_value,
+                "relaxation": walk.relaxation,
+                "qp_ok": int(walk.qp_success),
+                "qp_iterations": walk.qp_iterations,
+                "qp_solve_s": walk.qp_time_s,
+                "tick_s": tick.estimate_s + tick.plan_s + walk.qp_time_s,
+            },
+        )
+        publish(
+            GAIT.name,
+            time_s,
+            {
+                "phase": walk.phase,
+                "stance": STANDING if walk.stance < 0 else walk.stance,
+                "step_target_m": walk.step_target_m,
+                "speed_command_m_s": walk.speed_command_m_s,
+            },
+        )
 
     def _events(self, time_s: float, fallback: bool) -> None:
         planner, publish = self.node.brain.walker.planner, self.publisher.publish
