@@ -22,6 +22,7 @@ from bench.timing import fixed_work_us, machine_line
 from controller.gait import GaitParams
 from controller.qp import available_backends, make_backend
 from controller.robot_model import ModelTerms, RobotModel
+from controller.settings import ControllerSettings
 from controller.task import OutputQpController
 from controller.trajectories import Desired
 from controller.walking import WalkingController
@@ -90,7 +91,7 @@ def walking_qps(kind: str, backend: str) -> tuple[RobotModel, dict[str, OutputQp
         GaitParams(),
         FEET,
         TORSO_FRAME,
-        backend=backend,
+        ControllerSettings.model_validate({"backend": backend}),
     )
     return walker.robot, {FEET[stance]: qp for stance, qp in walker.controllers.items()}
 

@@ -7,18 +7,18 @@
 
 δ is free, as in the source: a negative δ only tightens the CLF row and costs p δ², so δ* ≥ 0
 at the optimum without a bound (a bound δ ≥ 0 would be degenerate whenever the CLF row is
-inactive). `relaxed=False` drops δ (the hard CLF constraint of 2.27).
+inactive). `relaxed: false` drops δ (the hard CLF constraint of 2.27).
 """
 
 from collections.abc import Sequence
-from typing import Any, Literal
 
 import numpy as np
 
 from controller.clf import ResClf
 from controller.outputs import Output
-from controller.qp import QpProblem
+from controller.qp import QpBackend, QpProblem
 from controller.robot_model import RobotModel
+from controller.settings import ClfSettings
 from controller.task import OutputQpController, TaskTerms
 from motor_models.envelope import TorqueEnvelope
 
@@ -30,19 +30,19 @@ class ClfQp(OutputQpController):
         rd1_outputs: Sequence[Output],
         rd2_outputs: Sequence[Output],
         envelope: TorqueEnvelope,
-        epsilon: float = 0.1,
-        relaxation_penalty: float = 1e6,
-        relaxed: bool = True,
-        clf_method: Literal["care", "ctle"] = "ctle",
-        **kwargs: Any,
+        settings: ClfSettings | None = None,
+        backend: QpBackend | None = None,
     ) -> None:
-        super().__init__(robot, rd1_outputs, rd2_outputs, envelope, **kwargs)
-        self.clf = ResClf(self.n_rd1, self.n_rd2, epsilon, method=clf_method)
-        self.relaxation_penalty = relaxation_penalty
-        self.relaxed = relaxed
-        self._relaxation_weight = np.array([[2.0 * relaxation_penalty]])
+        """`settings`: None for the defaults (the walking controller's); `backend`: None for
+        DAQP."""
+        settings = ClfSettings() if settings is None else settings
+        super().__init__(robot, rd1_outputs, rd2_outputs, envelope, settings, backend)
+        self.clf = ResClf(self.n_rd1, self.n_rd2, settings.epsilon, method=settings.clf_method)
+        self.relaxation_penalty = settings.relaxation_penalty
+        self.relaxed = settings.relaxed
+        self._relaxation_weight = np.array([[2.0 * settings.relaxation_penalty]])
         self._delta_column = -np.ones((1, 1))  # A_CLF τ − δ ≤ b_CLF
-        variables = {"tau": robot.nu, **({"delta": 1} if relaxed else {})}
+        variables = {"tau": robot.nu, **({"delta": 1} if self.relaxed else {})}
         self.problem = QpProblem.empty(variables, {"clf": 1, "grf": self.grf_row_count})
 
     def _add_objective(self, problem: QpProblem, task: TaskTerms) -> float:

@@ -20,6 +20,7 @@ from controller.outputs import Output, stack
 from controller.qp import QpBackend, QpProblem, QpResult, make_backend
 from controller.qp.problem import INFINITY
 from controller.robot_model import ModelTerms, RobotModel
+from controller.settings import QpSettings
 from controller.trajectories import Desired
 from motor_models.envelope import TorqueEnvelope
 from motor_models.errors import ConfigError
@@ -118,13 +119,10 @@ class OutputQpController:
         rd1_outputs: Sequence[Output],
         rd2_outputs: Sequence[Output],
         envelope: TorqueEnvelope,
-        contact_axes: str = "xz",
-        friction_coefficient: float = 0.6,
-        backend: str | QpBackend = "daqp",
-        torque_regularization: float = 1e-8,
-        fallback_decay: float = 0.9,
-        torque_rate_weight: float = 0.0,
+        settings: QpSettings,
+        backend: QpBackend | None = None,
     ) -> None:
+        """`backend`: None for DAQP."""
         if envelope.n_joints != robot.nu:
             raise ConfigError(f"envelope covers {envelope.n_joints} joints, robot has {robot.nu}")
         for output in rd1_outputs:
@@ -139,18 +137,17 @@ class OutputQpController:
         if not self.outputs:
             raise ConfigError("a controller needs at least one output")
         self.envelope = envelope
-        self.contact_axes = contact_axes
-        self.friction_coefficient = friction_coefficient
-        self.backend = make_backend(backend) if isinstance(backend, str) else backend
-        self.torque_regularization = torque_regularization
-        self._regularization = torque_regularization * np.eye(robot.nu)
-        if torque_rate_weight < 0.0:
-            raise ConfigError(f"torque_rate_weight must be >= 0, got {torque_rate_weight}")
-        self.torque_rate_weight = torque_rate_weight
-        self.fallback = TorqueFallback(robot.nu, fallback_decay)
+        self.settings = settings
+        self.contact_axes = settings.contact_axes
+        self.friction_coefficient = settings.friction_coefficient
+        self.backend = make_backend("daqp") if backend is None else backend
+        self.torque_regularization = settings.torque_regularization
+        self._regularization = settings.torque_regularization * np.eye(robot.nu)
+        self.torque_rate_weight = settings.torque_rate_weight
+        self.fallback = TorqueFallback(robot.nu, settings.fallback_decay)
         self.n_rd1 = sum(o.dim for o in self.rd1)
         self.n_rd2 = sum(o.dim for o in self.rd2)
-        self._pyramid_rows = friction_pyramid(contact_axes, friction_coefficient).shape[0]
+        self._pyramid_rows = friction_pyramid(self.contact_axes, self.friction_coefficient).shape[0]
         self.grf_row_count = self._pyramid_rows * len(robot.description.contact_points)
 
     def compute(
@@ -228,8 +225,9 @@ class OutputQpController:
         )
 
     def _add_torque_rate(self, problem: QpProblem) -> None:
-        """w ‖τ − τ_prev‖² (not in the source's QPs; 0 by default): damps the tick-to-tick
-        chatter a discrete-time CLF condition can cause, τ_prev being the torque applied last."""
+        """w ‖τ − τ_prev‖² (not in the source's QPs; w = `torque_rate_weight`): damps the
+        tick-to-tick chatter a discrete-time CLF condition can cause, τ_prev being the torque
+        applied last."""
         if self.torque_rate_weight > 0.0:
             w, previous = self.torque_rate_weight, self.fallback.last_good
             problem.add_cost(

@@ -6,16 +6,20 @@ desired:  Ẏ1ᵈᵉˢ = −K_P1 Y1,   Ÿ2ᵈᵉˢ = −K_P2 Y2 − K_D2 Ẏ2
 """
 
 from collections.abc import Sequence
-from typing import Any
 
 import numpy as np
-from numpy.typing import ArrayLike
 
 from controller.outputs import Output
-from controller.qp import QpProblem
+from controller.qp import QpBackend, QpProblem
 from controller.robot_model import RobotModel
-from controller.task import OutputQpController, TaskTerms
+from controller.settings import Gains, TscSettings, gain_rows
+from controller.task import FloatArray, OutputQpController, TaskTerms
 from motor_models.envelope import TorqueEnvelope
+from motor_models.errors import ConfigError
+
+
+def _gains(gains: Gains, rows: int, name: str) -> FloatArray:
+    return np.array(gain_rows(gains, rows, name), dtype=np.float64)
 
 
 class TscQp(OutputQpController):
@@ -25,15 +29,19 @@ class TscQp(OutputQpController):
         rd1_outputs: Sequence[Output],
         rd2_outputs: Sequence[Output],
         envelope: TorqueEnvelope,
-        kp1: ArrayLike = 10.0,
-        kp2: ArrayLike = 100.0,
-        kd2: ArrayLike = 20.0,
-        **kwargs: Any,
+        settings: TscSettings | None = None,
+        backend: QpBackend | None = None,
     ) -> None:
-        super().__init__(robot, rd1_outputs, rd2_outputs, envelope, **kwargs)
-        self.kp1 = np.broadcast_to(np.asarray(kp1, dtype=np.float64), (self.n_rd1,)).copy()
-        self.kp2 = np.broadcast_to(np.asarray(kp2, dtype=np.float64), (self.n_rd2,)).copy()
-        self.kd2 = np.broadcast_to(np.asarray(kd2, dtype=np.float64), (self.n_rd2,)).copy()
+        """`settings`: None for the defaults (the walking controller's; a gain vector must have
+        one gain per output row, a scalar is repeated); `backend`: None for DAQP."""
+        settings = TscSettings() if settings is None else settings
+        super().__init__(robot, rd1_outputs, rd2_outputs, envelope, settings, backend)
+        try:
+            self.kp1 = _gains(settings.kp1, self.n_rd1, "kp1")
+            self.kp2 = _gains(settings.kp2, self.n_rd2, "kp2")
+            self.kd2 = _gains(settings.kd2, self.n_rd2, "kd2")
+        except ValueError as exc:
+            raise ConfigError(str(exc)) from None
         self.problem = QpProblem.empty({"tau": robot.nu}, {"grf": self.grf_row_count})
         n1, n2 = self.n_rd1, self.n_rd2
         self._gain = np.zeros((n1 + n2, n1 + 2 * n2))

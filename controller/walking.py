@@ -7,31 +7,23 @@ domain and the desired outputs, the QP the torques.
 
 from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Any, Literal
+from typing import Literal
 
 import numpy as np
 
 from controller.clf_qp import ClfQp
 from controller.gait import GaitParams, GaitPlanner
 from controller.outputs import ComHeight, FramePitch, Output, RelativePosition
+from controller.qp import make_backend
 from controller.robot_model import ModelTerms, RobotModel
+from controller.settings import WALKING_OUTPUT_NAMES, ControllerSettings
 from controller.task import ControlResult, OutputQpController
 from controller.trajectories import Desired
 from controller.tsc_qp import TscQp
 from motor_models.envelope import TorqueEnvelope
 
 ControllerKind = Literal["clf", "tsc"]
-OUTPUT_NAMES = ("com_height", "torso_pitch", "swing_foot_x", "swing_foot_z")
-WALKING_DEFAULTS: dict[str, dict[str, Any]] = {
-    # TSC: ω = 10 rad/s on COM height and pitch, 20 rad/s on the swing foot, critically damped
-    "tsc": {
-        "kp2": np.array([100.0, 100.0, 400.0, 400.0]),
-        "kd2": np.array([20.0, 20.0, 40.0, 40.0]),
-    },
-    # CLF: without a torque-rate cost the relaxed CLF chattered ±90 N·m tick to tick in
-    # transients and limped (alternating 0.34 / 0.04 m steps); w = 0.03 removed both at 0.5 m/s
-    "clf": {"epsilon": 0.1, "torque_rate_weight": 0.03},
-}
+OUTPUT_NAMES = WALKING_OUTPUT_NAMES
 
 
 def walking_outputs(stance_foot: str, swing_foot: str, torso_frame: str) -> list[Output]:
@@ -60,18 +52,22 @@ class WalkingController:
         gait: GaitParams,
         feet: Mapping[str, str],
         torso_frame: str,
-        **controller_options: Any,
+        settings: ControllerSettings,
     ) -> None:
+        """`settings`: the backend and the block of the `kind` controller are used."""
         self.robot = robot
         self.kind = kind
         self.feet = dict(feet)
         self.planner = GaitPlanner(gait, feet, torso_frame)
-        cls: type[OutputQpController] = ClfQp if kind == "clf" else TscQp
-        options = {**WALKING_DEFAULTS[kind], **controller_options}
         self.controllers: dict[str, OutputQpController] = {}
         for stance, other in (("left", "right"), ("right", "left")):
             outputs = walking_outputs(self.feet[stance], self.feet[other], torso_frame)
-            self.controllers[stance] = cls(robot, [], outputs, envelope, **options)
+            backend = make_backend(settings.backend, settings.osqp, settings.proxqp)
+            self.controllers[stance] = (
+                ClfQp(robot, [], outputs, envelope, settings.clf, backend)
+                if kind == "clf"
+                else TscQp(robot, [], outputs, envelope, settings.tsc, backend)
+            )
 
     def start(self, time_s: float, terms: ModelTerms, stance: str = "left") -> None:
         self.planner.start(time_s, stance, terms)

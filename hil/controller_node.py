@@ -70,11 +70,10 @@ class ControllerNode:
         config: WalkConfig,
         sensor_bus: str,
         stale_limit_s: float = DEFAULT_STALE_LIMIT_S,
-        **controller_options: object,
     ) -> None:
         self.wiring = wiring
         self.sensor_bus = sensor_bus
-        self.brain = WalkBrain(wiring, config, **controller_options)
+        self.brain = WalkBrain(wiring, config)
         self.clients = [make_client(joint) for joint in wiring.joints]
         self._clients_on = {
             bus: [c for c in self.clients if c.joint.bus == bus] for bus in wiring.buses

@@ -21,13 +21,12 @@ def run_direct(
     wiring: Wiring,
     config: WalkConfig,
     progress: Callable[[float], None] | None = None,
-    **controller_options: object,
 ) -> WalkLog:
     """Simulate one run; `progress(fraction)` is called about every simulated second."""
     plant = Plant(description, timestep_s=config.dt_s)
     plant.set_state(standing_pose(plant, pitch_rad=config.gait.torso_pitch_rad))
     plant.hold()
-    brain = WalkBrain(wiring, config, **controller_options)
+    brain = WalkBrain(wiring, config)
     contact_index = {side: description.contact_points.index(frame) for side, frame in FEET.items()}
     pushes = sorted(config.pushes, key=lambda p: p.time_s)
     n_ticks = round(config.duration_s / config.dt_s)

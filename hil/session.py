@@ -133,7 +133,6 @@ def _controller_side(
     beat: Beat,
     run_id: str,
     can_log: str | None,
-    options: dict[str, Any],
 ) -> ControllerSide:
     wiring = experiment.load_wiring()
     node = ControllerNode(
@@ -141,7 +140,6 @@ def _controller_side(
         experiment.walk,
         experiment.sensor_bus_of(wiring),
         experiment.stale_limit_s,
-        **options,
     )
     log = CanLog(Path(can_log)) if can_log else None
     publisher = _publisher(experiment, wiring, "controller", run_id)
@@ -213,7 +211,6 @@ def _node_process(
     beat: Any,
     run_id: str,
     can_log: str | None,
-    options: dict[str, Any],
 ) -> None:
     """A spawned node: open its ports, run, put ("report"|"error", role, payload) on `results`."""
     try:
@@ -230,9 +227,7 @@ def _node_process(
                 rig_ready.set()
                 results.put(("report", role, run_rig(side, experiment)))
             else:
-                side = _controller_side(
-                    experiment, ports, stop, heartbeat, run_id, can_log, options
-                )
+                side = _controller_side(experiment, ports, stop, heartbeat, run_id, can_log)
                 deadline = time.monotonic() + experiment.startup_timeout_s
                 while not rig_ready.wait(0.1):
                     if stop.is_set() or time.monotonic() > deadline:
@@ -260,7 +255,6 @@ class HilSession:
         can_log: str | None = None,
         progress: Callable[[int, int], None] | None = None,
         record: Path | None = None,
-        **controller_options: Any,
     ) -> None:
         """`record`: an MCAP file for the run's telemetry (needs telemetry enabled)."""
         if record is not None and not experiment.telemetry.enabled:
@@ -272,7 +266,6 @@ class HilSession:
         self.bus = experiment.bus.resolved(wiring.buses, self.run_id)
         self.can_log = can_log
         self.progress = progress
-        self.options = controller_options
         self.processes: dict[str, BaseProcess] = {}
         self._started = 0.0
 
@@ -293,7 +286,7 @@ class HilSession:
             rig = _rig_side(experiment, rig_ports, stop, None, self.run_id)
             sides.append(rig)
             controller = _controller_side(
-                experiment, controller_ports, stop, beat, self.run_id, self.can_log, self.options
+                experiment, controller_ports, stop, beat, self.run_id, self.can_log
             )
             sides.append(controller)
             if experiment.mode == "lockstep":
@@ -376,7 +369,6 @@ class HilSession:
                     self._beats[role],
                     self.run_id,
                     self.can_log,
-                    self.options,
                 ),
             )
             process.start()

@@ -37,7 +37,7 @@ class _Recorder:
 class WalkBrain:
     """Standby, release, walk: torques for one tick from the state the caller trusts."""
 
-    def __init__(self, wiring: Wiring, config: WalkConfig, **controller_options: object) -> None:
+    def __init__(self, wiring: Wiring, config: WalkConfig) -> None:
         self.config = config
         self.robot = RobotModel(wiring.description)
         self.walker = WalkingController(
@@ -47,7 +47,7 @@ class WalkBrain:
             config.gait,
             FEET,
             TORSO_FRAME,
-            **controller_options,
+            config.qp,
         )
         self.standing = True
         self._standby_q: FloatArray | None = None

@@ -9,6 +9,7 @@ from numpy.typing import NDArray
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 from controller.gait import GaitParams, StepEvent
+from controller.settings import ControllerSettings
 from controller.walking import OUTPUT_NAMES
 
 FloatArray = NDArray[np.float64]
@@ -40,6 +41,8 @@ class WalkConfig(BaseModel):
     hold_s: float = Field(0.3, ge=0)
     dt_s: float = Field(0.001, gt=0, le=0.005)
     gait: GaitParams = GaitParams()
+    qp: ControllerSettings = ControllerSettings()
+    """The QP: backend and solver settings, the `clf` and `tsc` blocks (controller/settings.py)."""
     pushes: list[Push] = Field(default_factory=list)
     speed_profile: list[SpeedStep] = Field(default_factory=list)
     """Target-speed changes after the start; before the first, `speed_m_s`."""

@@ -5,6 +5,7 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 import pytest
+from pydantic import ValidationError
 
 from controller.clf import ResClf
 from controller.clf_qp import ClfQp
@@ -13,6 +14,7 @@ from controller.outputs import ComHeight, FramePitch, JointAngles, RelativePosit
 from controller.qp.backends import OsqpBackend, QpoasesBackend
 from controller.robot_description import load_robot_description
 from controller.robot_model import RobotModel
+from controller.settings import ClfSettings, TscSettings
 from controller.trajectories import Desired, constant
 from controller.tsc_qp import TscQp
 from motor_models.catalog import default_catalog
@@ -144,7 +146,7 @@ def test_res_clf_feedback_linearizing_law_meets_the_rate() -> None:
 
 def test_tsc_without_active_inequalities_is_the_feedback_linearizing_torque() -> None:
     robot, outputs = hung()
-    tsc = TscQp(robot, [], outputs, RABBIT_ENVELOPE, kp2=100.0, kd2=20.0)
+    tsc = TscQp(robot, [], outputs, RABBIT_ENVELOPE, TscSettings(kp2=100.0, kd2=20.0))
     q, v = np.array([0.2, -0.3, -0.1, 0.4]), np.array([0.1, 0.0, -0.2, 0.3])
     result = tsc.compute(robot.compute(q, v), {"joints": constant([0.25, -0.35, -0.05, 0.45])}, [])
     task = result.task
@@ -156,7 +158,8 @@ def test_tsc_without_active_inequalities_is_the_feedback_linearizing_torque() ->
 
 def test_hard_clf_qp_meets_the_clf_inequality() -> None:
     robot, outputs = hung()
-    controller = ClfQp(robot, [], outputs, RABBIT_ENVELOPE, epsilon=0.2, relaxed=False)
+    settings = ClfSettings(epsilon=0.2, relaxed=False, torque_rate_weight=0.0)
+    controller = ClfQp(robot, [], outputs, RABBIT_ENVELOPE, settings)
     q, v = np.array([0.2, -0.3, -0.1, 0.4]), np.array([0.1, 0.0, -0.2, 0.3])
     result = controller.compute(
         robot.compute(q, v), {"joints": constant([0.3, -0.2, 0.0, 0.5])}, []
@@ -181,8 +184,11 @@ def _standing_sequence(n: int) -> list[tuple[np.ndarray, np.ndarray]]:
 def test_standing_solutions_are_feasible_match_daqp_and_respect_friction(kind: str) -> None:
     robot = RobotModel(DESCRIPTION)
     outputs = walking_outputs(robot)
-    cls = ClfQp if kind == "clf" else TscQp
-    controller = cls(robot, [], outputs, RABBIT_ENVELOPE, friction_coefficient=0.6)  # type: ignore[arg-type]
+    controller = (
+        ClfQp(robot, [], outputs, RABBIT_ENVELOPE, ClfSettings(torque_rate_weight=0.0))
+        if kind == "clf"
+        else TscQp(robot, [], outputs, RABBIT_ENVELOPE, TscSettings(kp2=100.0, kd2=20.0))
+    )  # the QPs' own defaults before the settings carried the walking controller's
     reference = QpoasesBackend()  # the source's solver, exact like the default DAQP
     for q, v in _standing_sequence(40):
         result = controller.compute(robot.compute(q, v), walking_desired(q), ["left_foot"])
@@ -208,7 +214,7 @@ def result_x(result: object) -> np.ndarray:
 
 def test_torque_bounds_hold_when_they_bind() -> None:
     robot, outputs = hung()
-    tsc = TscQp(robot, [], outputs, RABBIT_ENVELOPE, kp2=400.0, kd2=40.0)
+    tsc = TscQp(robot, [], outputs, RABBIT_ENVELOPE, TscSettings(kp2=400.0, kd2=40.0))
     q, v = np.zeros(4), np.array([6.0, -6.0, 3.0, 8.0])  # fast joints: the voltage line binds
     result = tsc.compute(robot.compute(q, v), {"joints": constant([1.5, -1.5, 1.5, -1.5])}, [])
     lower, upper = result.task.tau_lower_nm, result.task.tau_upper_nm
@@ -235,7 +241,8 @@ def _simulate_hung(controller, desired, q0, v0, seconds, dt=1e-3):  # type: igno
 
 def test_clf_decays_at_least_at_gamma_over_epsilon_while_feasible() -> None:
     robot, outputs = hung()
-    controller = ClfQp(robot, [], outputs, RABBIT_ENVELOPE, epsilon=0.1, relaxation_penalty=1e8)
+    settings = ClfSettings(epsilon=0.1, relaxation_penalty=1e8, torque_rate_weight=0.0)
+    controller = ClfQp(robot, [], outputs, RABBIT_ENVELOPE, settings)
     desired = {"joints": constant([0.2, -0.3, -0.1, 0.4])}
     q0 = np.array([0.1, -0.2, 0.0, 0.3])
     history = _simulate_hung(controller, desired, q0, np.zeros(4), seconds=0.6)
@@ -251,7 +258,7 @@ def test_clf_decays_at_least_at_gamma_over_epsilon_while_feasible() -> None:
 def test_tsc_error_follows_the_gains() -> None:
     robot, outputs = hung()
     kp, kd = 100.0, 20.0  # critically damped, double pole at -10
-    tsc = TscQp(robot, [], outputs, RABBIT_ENVELOPE, kp2=kp, kd2=kd)
+    tsc = TscQp(robot, [], outputs, RABBIT_ENVELOPE, TscSettings(kp2=kp, kd2=kd))
     target = np.array([0.2, -0.3, -0.1, 0.4])
     q0 = target + np.array([0.05, -0.05, 0.04, -0.03])
     history = _simulate_hung(tsc, {"joints": constant(target)}, q0, np.zeros(4), seconds=0.5)
@@ -268,7 +275,8 @@ def test_infeasible_qp_falls_back_flags_and_recovers() -> None:
         positive=DirectionParams(peak_torque_nm=1.0, knee_speed_rad_s=4, no_load_speed_rad_s=10),
         continuous_torque_nm=0.5,
     )
-    controller = ClfQp(robot, [], outputs, TorqueEnvelope([weak] * 4), epsilon=0.05, relaxed=False)
+    settings = ClfSettings(epsilon=0.05, relaxed=False, torque_rate_weight=0.0)
+    controller = ClfQp(robot, [], outputs, TorqueEnvelope([weak] * 4), settings)
     target = np.array([0.2, -0.3, -0.1, 0.4])
     near = robot.compute(target + 1e-4, np.zeros(4))
     good = controller.compute(near, {"joints": constant(target)}, [])
@@ -316,7 +324,13 @@ def test_osqp_workspace_persists_and_agrees_on_tsc() -> None:
 def test_torque_rate_cost_has_the_analytic_minimizer() -> None:
     robot, outputs = hung()
     weight = 0.05
-    tsc = TscQp(robot, [], outputs, RABBIT_ENVELOPE, torque_rate_weight=weight)
+    tsc = TscQp(
+        robot,
+        [],
+        outputs,
+        RABBIT_ENVELOPE,
+        TscSettings(kp2=100.0, kd2=20.0, torque_rate_weight=weight),
+    )
     previous = np.array([5.0, -3.0, 2.0, 1.0])
     tsc.fallback.last_good = previous.copy()
     q, v = np.array([0.2, -0.3, -0.1, 0.4]), np.array([0.1, 0.0, -0.2, 0.3])
@@ -327,5 +341,5 @@ def test_torque_rate_cost_has_the_analytic_minimizer() -> None:
     expected = np.linalg.solve(hessian, -2 * a.T @ residual + 2 * weight * previous)
     np.testing.assert_allclose(result.torque_nm, expected, rtol=1e-8, atol=1e-8)
     assert "torque_rate" in result.problem.cost_terms
-    with pytest.raises(Exception, match="torque_rate_weight must be >= 0"):
-        TscQp(robot, [], outputs, RABBIT_ENVELOPE, torque_rate_weight=-1.0)
+    with pytest.raises(ValidationError, match="torque_rate_weight"):
+        TscSettings(torque_rate_weight=-1.0)

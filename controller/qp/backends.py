@@ -7,7 +7,8 @@
 - `osqp`: one OSQP workspace per controller, set up on the first solve with the problem's dense
   pattern (every entry stored, so the sparsity never changes); afterwards only values are
   updated (`update(Px=, Ax=, q=, l=, u=)`) and the previous solution warm-starts the next. The
-  cost is normalized (max |H_ii| = 1). Tolerances eps_abs = eps_rel = 1e-8, no polishing:
+  cost is normalized (max |H_ii| = 1). Tolerances eps_abs = eps_rel = 1e-8 (`OsqpSettings`'s
+  defaults), no polishing:
   OSQP's default 1e-3 leaves ~2e-3 errors in x, too loose for torques, and OSQP 1.1 prints
   "Polishing not needed" on every solve without active constraints, verbose or not. On the
   walker's TSC-QP it matches DAQP to 2e-5 N·m; on CLF-QPs with a large relaxation penalty
@@ -26,16 +27,11 @@ import numpy as np
 import scipy.sparse as sp
 
 from controller.qp.problem import FloatArray, QpProblem, QpResult
+from controller.settings import OsqpSettings, ProxqpSettings
 from motor_models.errors import ConfigError
 
-OSQP_SETTINGS: dict[str, Any] = {
-    "eps_abs": 1e-8,
-    "eps_rel": 1e-8,
-    "polishing": False,
-    "max_iter": 4000,
-    "verbose": False,
-    "warm_starting": True,
-}
+OSQP_FIXED_SETTINGS: dict[str, Any] = {"polishing": False, "verbose": False, "warm_starting": True}
+"""Besides `OsqpSettings` (tolerances, iteration limit)."""
 
 
 class QpBackend(ABC):
@@ -66,8 +62,9 @@ def _stacked(problem: QpProblem) -> tuple[FloatArray, FloatArray, FloatArray]:
 class OsqpBackend(QpBackend):
     name = "osqp"
 
-    def __init__(self, **settings: Any) -> None:
-        self.settings = {**OSQP_SETTINGS, **settings}
+    def __init__(self, settings: OsqpSettings | None = None) -> None:
+        settings = OsqpSettings() if settings is None else settings
+        self.settings = {**settings.model_dump(), **OSQP_FIXED_SETTINGS}
         self._solver: Any = None
         self._p_index: tuple[np.ndarray, np.ndarray] | None = None
         self._a_index: tuple[np.ndarray, np.ndarray] | None = None
@@ -171,9 +168,10 @@ class DaqpBackend(QpBackend):
 class ProxqpBackend(QpBackend):
     name = "proxqp"
 
-    def __init__(self, eps_abs: float = 1e-9, max_iter: int = 1000) -> None:
-        self.eps_abs = eps_abs
-        self.max_iter = max_iter  # proxsuite's default (10000 outer x 1500 inner) can take minutes
+    def __init__(self, settings: ProxqpSettings | None = None) -> None:
+        settings = ProxqpSettings() if settings is None else settings
+        self.eps_abs = settings.eps_abs
+        self.max_iter = settings.max_iter
         self._qp: Any = None
 
     def _solve(self, problem: QpProblem) -> tuple[FloatArray, str, bool, int]:
@@ -242,7 +240,10 @@ def available_backends() -> list[str]:
     return [name for name, (_, module) in _BACKENDS.items() if importlib.util.find_spec(module)]
 
 
-def make_backend(name: str) -> QpBackend:
+def make_backend(
+    name: str, osqp: OsqpSettings | None = None, proxqp: ProxqpSettings | None = None
+) -> QpBackend:
+    """The backend `name`; OSQP and ProxQP with their settings (None: the defaults)."""
     if name not in _BACKENDS:
         raise ConfigError(f"unknown QP backend {name!r} (known: {', '.join(_BACKENDS)})")
     cls, module = _BACKENDS[name]
@@ -250,4 +251,8 @@ def make_backend(name: str) -> QpBackend:
         raise ConfigError(
             f"QP backend {name!r} needs the {module} package: pip install 'qp-hil[solvers]'"
         )
+    if cls is OsqpBackend:
+        return OsqpBackend(osqp)
+    if cls is ProxqpBackend:
+        return ProxqpBackend(proxqp)
     return cls()

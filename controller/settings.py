@@ -1,0 +1,114 @@
+"""The QP controllers' settings, validated (`walk.qp` in an experiment file).
+
+    walk:
+      controller: clf
+      qp: {backend: osqp, clf: {epsilon: 0.2}}
+
+`ControllerSettings` holds the backend and its solver settings and one block per controller
+(`clf`, `tsc`); only the block of the controller the run uses is read. The defaults are the
+walking controller's. Unknown keys are errors.
+"""
+
+from typing import Literal
+
+from pydantic import BaseModel, ConfigDict, Field, model_validator
+
+BackendName = Literal["daqp", "osqp", "proxqp", "qpoases"]
+Gains = float | tuple[float, ...]
+"""One gain for every output row, or one per row."""
+WALKING_OUTPUT_NAMES = ("com_height", "torso_pitch", "swing_foot_x", "swing_foot_z")
+"""The walking controller's output rows, all relative degree 2, in the order of its gains."""
+
+
+class _Settings(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+class OsqpSettings(_Settings):
+    """OSQP's tolerances and iteration limit (on the cost normalized to max |H_ii| = 1);
+    polishing off, warm starts on. OSQP's default 1e-3 leaves ~2e-3 errors in x."""
+
+    eps_abs: float = Field(1e-8, gt=0)
+    eps_rel: float = Field(1e-8, ge=0)
+    max_iter: int = Field(4000, gt=0)
+
+
+class ProxqpSettings(_Settings):
+    """ProxQP's absolute tolerance (relative 0) and iteration limit."""
+
+    eps_abs: float = Field(1e-9, gt=0)
+    max_iter: int = Field(1000, gt=0)
+    """proxsuite's own default (10000 outer x 1500 inner) can take minutes."""
+
+
+class QpSettings(_Settings):
+    """What both QP controllers share (`controller/task.py` OutputQpController)."""
+
+    contact_axes: Literal["xz", "xyz"] = "xz"
+    """The contact force components: planar (x, z) or 3D."""
+    friction_coefficient: float = Field(0.6, ge=0)
+    """μ of the friction pyramid: F_z ≥ 0, |F_t| ≤ μ F_z per tangential axis."""
+    torque_regularization: float = Field(1e-8, ge=0)
+    """r in the output cost's Hessian 2 AᵀA + r I: keeps it positive definite where A is
+    singular."""
+    fallback_decay: float = Field(0.9, ge=0, lt=1)
+    """When a QP fails: τ = clip(decay · τ_last, τ_lb, τ_ub), per failed tick."""
+    torque_rate_weight: float = Field(0.0, ge=0)
+    """w in the cost term w ‖τ − τ_prev‖² (τ in N·m), τ_prev the torque applied last; damps
+    tick-to-tick chatter. Not in the source's QPs."""
+
+
+class ClfSettings(QpSettings):
+    """CLF-QP (Eq. 2.27, relaxed 2.32): V̇ ≤ −(γ/ε) V, relaxed by δ at cost p δ²."""
+
+    epsilon: float = Field(0.1, gt=0)
+    """ε (s), the RES-CLF time scale: I_ε = diag(I, I/ε, I), convergence rate γ/ε."""
+    relaxation_penalty: float = Field(1e6, gt=0)
+    """p in the cost p δ² of the CLF row's relaxation δ."""
+    relaxed: bool = True
+    """False: the hard CLF constraint (no δ, Eq. 2.27)."""
+    clf_method: Literal["care", "ctle"] = "ctle"
+    """P from the CTLE of the unit-rate feedback-linearizing closed loop, or from the CARE."""
+    torque_rate_weight: float = Field(0.03, ge=0)
+    """w in w ‖τ − τ_prev‖²: without it the relaxed CLF chattered ±90 N·m tick to tick in
+    transients and limped (alternating 0.34 / 0.04 m steps); 0.03 removed both at 0.5 m/s."""
+
+
+class TscSettings(QpSettings):
+    """TSC-QP (Eq. 2.41): Ẏ1ᵈᵉˢ = −K_P1 Y1, Ÿ2ᵈᵉˢ = −K_P2 Y2 − K_D2 Ẏ2, diagonal gains."""
+
+    kp1: Gains = 10.0
+    """K_P1 (1/s) on the relative-degree-1 outputs (the walking controller has none)."""
+    kp2: Gains = (100.0, 100.0, 400.0, 400.0)
+    """K_P2 (1/s²): ω² with ω = 10 rad/s on COM height and pitch, 20 rad/s on the swing foot."""
+    kd2: Gains = (20.0, 20.0, 40.0, 40.0)
+    """K_D2 (1/s): 2ω, critically damped."""
+
+
+def gain_rows(gains: Gains, rows: int, name: str) -> tuple[float, ...]:
+    """`gains` as one value per row (a scalar repeated); a vector of another length is refused."""
+    if isinstance(gains, float | int):
+        return (float(gains),) * rows
+    if len(gains) != rows:
+        raise ValueError(f"{name} has {len(gains)} gains, the outputs have {rows} rows")
+    return gains
+
+
+class ControllerSettings(_Settings):
+    """The walking controller's QP settings: the backend, its solver settings, and the CLF-QP
+    and TSC-QP blocks (the gain vectors are checked against its 4 output rows)."""
+
+    backend: BackendName = "daqp"
+    """daqp (exact dual active set, the fastest here), osqp, proxqp or qpoases (the source's)."""
+    osqp: OsqpSettings = OsqpSettings()
+    proxqp: ProxqpSettings = ProxqpSettings()
+    clf: ClfSettings = ClfSettings()
+    tsc: TscSettings = TscSettings()
+
+    @model_validator(mode="after")
+    def _gains_fit_the_walking_outputs(self) -> "ControllerSettings":
+        rows = len(WALKING_OUTPUT_NAMES)
+        gain_rows(self.tsc.kp1, 0, "tsc.kp1")
+        gain_rows(self.tsc.kp2, rows, "tsc.kp2")
+        gain_rows(self.tsc.kd2, rows, "tsc.kd2")
+        return self
