@@ -89,6 +89,23 @@ def test_invalid_experiment_files_name_the_problem(tmp_path: Path) -> None:
         Experiment(sensor_bus="can7").load_wiring()
 
 
+def test_qp_settings_in_an_experiment_file_are_validated_by_key_path(tmp_path: Path) -> None:
+    path = tmp_path / "qp.yaml"
+    path.write_text("walk:\n  controller: clf\n  qp: {backend: osqp, clf: {epsilon: 0.2}}\n")
+    qp = load_experiment(path).walk.qp
+    assert qp.backend == "osqp" and qp.clf.epsilon == 0.2
+    assert qp.clf.torque_rate_weight == 0.03 and qp.tsc == type(qp.tsc)()  # the rest default
+    path.write_text("walk: {qp: {clf: {epsilom: 0.2}}}\n")
+    with pytest.raises(ConfigError, match=r"walk\.qp\.clf\.epsilom: Extra inputs are not"):
+        load_experiment(path)
+    path.write_text("walk: {qp: {tsc: {kp2: [100, 100, 400]}}}\n")
+    with pytest.raises(ConfigError, match=r"walk\.qp: .*tsc\.kp2 has 3 gains, the outputs have 4"):
+        load_experiment(path)
+    path.write_text("walk: {qp: {backend: gurobi}}\n")
+    with pytest.raises(ConfigError, match=r"walk\.qp\.backend: Input should be 'daqp'"):
+        load_experiment(path)
+
+
 def test_experiment_file_paths_are_relative_to_the_file(tmp_path: Path) -> None:
     wiring = Path(__file__).parents[1] / "configs/robots/rabbit_wiring.yaml"
     (tmp_path / "robots").mkdir()

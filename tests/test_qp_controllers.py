@@ -11,14 +11,15 @@ from controller.clf import ResClf
 from controller.clf_qp import ClfQp
 from controller.contact import constrained_dynamics, friction_pyramid, grf_rows
 from controller.outputs import ComHeight, FramePitch, JointAngles, RelativePosition
-from controller.qp.backends import OsqpBackend, QpoasesBackend
+from controller.qp.backends import OsqpBackend, ProxqpBackend, QpoasesBackend
 from controller.robot_description import load_robot_description
 from controller.robot_model import RobotModel
-from controller.settings import ClfSettings, TscSettings
+from controller.settings import ClfSettings, ControllerSettings, TscSettings
 from controller.trajectories import Desired, constant
 from controller.tsc_qp import TscQp
 from motor_models.catalog import default_catalog
 from motor_models.envelope import DirectionParams, EnvelopeParams, TorqueEnvelope
+from motor_models.errors import ConfigError
 
 DESCRIPTION = load_robot_description(Path(__file__).parents[1] / "configs/robots/rabbit.yaml")
 RABBIT_ENVELOPE = TorqueEnvelope([default_catalog()["RABBIT-HD50"].envelope] * 4)
@@ -343,3 +344,47 @@ def test_torque_rate_cost_has_the_analytic_minimizer() -> None:
     assert "torque_rate" in result.problem.cost_terms
     with pytest.raises(ValidationError, match="torque_rate_weight"):
         TscSettings(torque_rate_weight=-1.0)
+
+
+def test_settings_defaults_are_the_old_walking_defaults() -> None:
+    """The values WALKING_DEFAULTS, the QPs' keyword defaults and OSQP_SETTINGS held before the
+    settings were typed, down to the arrays the walking QPs are built with."""
+    settings = ControllerSettings()
+    assert settings.backend == "daqp"
+    assert settings.tsc.kp1 == 10.0
+    assert settings.tsc.kp2 == (100.0, 100.0, 400.0, 400.0)
+    assert settings.tsc.kd2 == (20.0, 20.0, 40.0, 40.0)
+    assert settings.tsc.torque_rate_weight == 0.0
+    clf = settings.clf
+    assert (clf.epsilon, clf.torque_rate_weight, clf.relaxation_penalty) == (0.1, 0.03, 1e6)
+    assert clf.relaxed and clf.clf_method == "ctle"
+    for block in (settings.clf, settings.tsc):
+        assert block.contact_axes == "xz" and block.friction_coefficient == 0.6
+        assert block.torque_regularization == 1e-8 and block.fallback_decay == 0.9
+    assert OsqpBackend().settings == {
+        "eps_abs": 1e-8,
+        "eps_rel": 1e-8,
+        "polishing": False,
+        "max_iter": 4000,
+        "verbose": False,
+        "warm_starting": True,
+    }
+    proxqp = ProxqpBackend()
+    assert (proxqp.eps_abs, proxqp.max_iter) == (1e-9, 1000)
+    robot = RobotModel(DESCRIPTION)
+    tsc = TscQp(robot, [], walking_outputs(robot), RABBIT_ENVELOPE, settings.tsc)
+    np.testing.assert_array_equal(tsc.kp2, [100.0, 100.0, 400.0, 400.0])
+    np.testing.assert_array_equal(tsc.kd2, [20.0, 20.0, 40.0, 40.0])
+    assert tsc.kp1.shape == (0,) and tsc.backend.name == "daqp"
+
+
+def test_a_gain_vector_of_the_wrong_length_is_refused() -> None:
+    with pytest.raises(ValidationError, match=r"tsc\.kp2 has 3 gains, the outputs have 4 rows"):
+        ControllerSettings(tsc=TscSettings(kp2=(100.0, 100.0, 400.0)))
+    with pytest.raises(ValidationError, match=r"tsc\.kp1 has 1 gains, the outputs have 0 rows"):
+        ControllerSettings.model_validate({"tsc": {"kp1": [10.0]}})
+    robot, outputs = hung()
+    with pytest.raises(ConfigError, match="kd2 has 2 gains, the outputs have 4 rows"):
+        TscQp(robot, [], outputs, RABBIT_ENVELOPE, TscSettings(kd2=(20.0, 20.0)))
+    with pytest.raises(ValidationError, match="epsilom"):
+        ClfSettings.model_validate({"epsilom": 0.2})

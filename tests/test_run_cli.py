@@ -108,3 +108,11 @@ def test_run_rejects_bus_faults_without_a_timed_bus_and_bad_fault_yaml() -> None
     result = CliRunner().invoke(cli, ["run", "--bitrate", "1000000", "--faults", "{drop_rate: 2}"])
     assert result.exit_code != 0
     assert "drop_rate" in str(result.exception) + result.output
+
+
+def test_run_refuses_an_unknown_qp_setting_naming_it(tmp_path: Path) -> None:
+    experiment = tmp_path / "typo.yaml"
+    experiment.write_text("walk: {controller: clf, qp: {clf: {epsilom: 0.2}}}\n")
+    result = CliRunner().invoke(cli, ["run", str(experiment)])
+    assert result.exit_code != 0
+    assert "walk.qp.clf.epsilom" in str(result.exception) + result.output

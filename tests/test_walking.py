@@ -8,8 +8,13 @@ import pytest
 
 from controller.gait import GaitParams, GaitPlanner
 from controller.hlip import Hlip
+from controller.qp.backends import OsqpBackend, ProxqpBackend
+from controller.settings import ControllerSettings
 from hil.direct import run_direct
+from hil.plant import Plant
+from hil.walk_brain import WalkBrain
 from hil.walk_run import Push, WalkConfig, WalkLog
+from hil.walk_setup import standing_pose
 from hil.wiring import load_wiring
 
 WIRING = load_wiring(Path(__file__).parents[1] / "configs/robots/rabbit_wiring.yaml")
@@ -87,6 +92,25 @@ def _check_walk(log: WalkLog, speed: float, rel: float = 0.05) -> None:
         assert abs(log.mean_speed_m_s()) < 0.05
     else:
         assert log.mean_speed_m_s() == pytest.approx(speed, rel=rel)
+
+
+@pytest.mark.parametrize(("controller", "backend"), [("clf", "osqp"), ("tsc", "proxqp")])
+def test_the_settings_backend_solves_the_walking_qp(controller: str, backend: str) -> None:
+    qp = ControllerSettings.model_validate({"backend": backend, backend: {"max_iter": 321}})
+    config = WalkConfig(controller=controller, hold_s=0.0, qp=qp)  # type: ignore[arg-type]
+    brain = WalkBrain(WIRING, config)
+    plant = Plant(WIRING.description, timestep_s=config.dt_s)
+    plant.set_state(standing_pose(plant, pitch_rad=config.gait.torso_pitch_rad))
+    truth = plant.ground_truth()
+    terms = brain.robot.compute(truth.q, truth.v)
+    brain.tick(0.0, terms, plant.measure().joint_velocity_rad_s, {"left": True, "right": True})
+    assert brain.last_diagnostics is not None and brain.last_diagnostics.backend == backend
+    left, right = (brain.walker.controllers[side].backend for side in ("left", "right"))
+    assert left is not right  # one workspace per stance domain
+    for solver in (left, right):
+        assert isinstance(solver, OsqpBackend | ProxqpBackend)
+        limit = solver.settings["max_iter"] if isinstance(solver, OsqpBackend) else solver.max_iter
+        assert limit == 321
 
 
 @pytest.mark.parametrize("controller", ["clf", "tsc"])
