@@ -28,7 +28,6 @@ class WalkBrain:
         description: RobotDescription,
         envelope: TorqueEnvelope,
         config: WalkConfig,
-        **controller_options: object,
     ) -> None:
         """`envelope`: the joints' torque-speed envelopes (`Wiring.joint_envelope()`)."""
         self.config = config
@@ -41,7 +40,7 @@ class WalkBrain:
             config.gait,
             self.feet,
             description.imu_frame,
-            **controller_options,
+            config.qp,
         )
         self.standing = True
         self._standby_q: FloatArray | None = None

@@ -5,18 +5,21 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 import pytest
+from pydantic import ValidationError
 
 from controller.clf import ResClf
 from controller.clf_qp import ClfQp
 from controller.contact import constrained_dynamics, friction_pyramid, grf_rows
 from controller.outputs import ComHeight, FramePitch, JointAngles, RelativePosition
-from controller.qp.backends import OsqpBackend, QpoasesBackend
+from controller.qp.backends import OsqpBackend, ProxqpBackend, QpoasesBackend
 from controller.robot_description import load_robot_description
 from controller.robot_model import RobotModel
+from controller.settings import ClfSettings, ControllerSettings, TscSettings
 from controller.trajectories import Desired, constant
 from controller.tsc_qp import TscQp
 from motor_models.catalog import default_catalog
 from motor_models.envelope import DirectionParams, EnvelopeParams, TorqueEnvelope
+from motor_models.errors import ConfigError
 
 DESCRIPTION = load_robot_description(Path(__file__).parents[1] / "configs/robots/rabbit.yaml")
 RABBIT_ENVELOPE = TorqueEnvelope([default_catalog()["RABBIT-HD50"].envelope] * 4)
@@ -144,7 +147,7 @@ def test_res_clf_feedback_linearizing_law_meets_the_rate() -> None:
 
 def test_tsc_without_active_inequalities_is_the_feedback_linearizing_torque() -> None:
     robot, outputs = hung()
-    tsc = TscQp(robot, [], outputs, RABBIT_ENVELOPE, kp2=100.0, kd2=20.0)
+    tsc = TscQp(robot, [], outputs, RABBIT_ENVELOPE, TscSettings(kp2=100.0, kd2=20.0))
     q, v = np.array([0.2, -0.3, -0.1, 0.4]), np.array([0.1, 0.0, -0.2, 0.3])
     result = tsc.compute(robot.compute(q, v), {"joints": constant([0.25, -0.35, -0.05, 0.45])}, [])
     task = result.task
@@ -156,7 +159,8 @@ def test_tsc_without_active_inequalities_is_the_feedback_linearizing_torque() ->
 
 def test_hard_clf_qp_meets_the_clf_inequality() -> None:
     robot, outputs = hung()
-    controller = ClfQp(robot, [], outputs, RABBIT_ENVELOPE, epsilon=0.2, relaxed=False)
+    settings = ClfSettings(epsilon=0.2, relaxed=False, torque_rate_weight=0.0)
+    controller = ClfQp(robot, [], outputs, RABBIT_ENVELOPE, settings)
     q, v = np.array([0.2, -0.3, -0.1, 0.4]), np.array([0.1, 0.0, -0.2, 0.3])
     result = controller.compute(
         robot.compute(q, v), {"joints": constant([0.3, -0.2, 0.0, 0.5])}, []
@@ -181,8 +185,11 @@ def _standing_sequence(n: int) -> list[tuple[np.ndarray, np.ndarray]]:
 def test_standing_solutions_are_feasible_match_daqp_and_respect_friction(kind: str) -> None:
     robot = RobotModel(DESCRIPTION)
     outputs = walking_outputs(robot)
-    cls = ClfQp if kind == "clf" else TscQp
-    controller = cls(robot, [], outputs, RABBIT_ENVELOPE, friction_coefficient=0.6)  # type: ignore[arg-type]
+    controller = (
+        ClfQp(robot, [], outputs, RABBIT_ENVELOPE, ClfSettings(torque_rate_weight=0.0))
+        if kind == "clf"
+        else TscQp(robot, [], outputs, RABBIT_ENVELOPE, TscSettings(kp2=100.0, kd2=20.0))
+    )  # the QPs' own defaults before the settings carried the walking controller's
     reference = QpoasesBackend()  # the source's solver, exact like the default DAQP
     for q, v in _standing_sequence(40):
         result = controller.compute(robot.compute(q, v), walking_desired(q), ["left_foot"])
@@ -208,7 +215,7 @@ def result_x(result: object) -> np.ndarray:
 
 def test_torque_bounds_hold_when_they_bind() -> None:
     robot, outputs = hung()
-    tsc = TscQp(robot, [], outputs, RABBIT_ENVELOPE, kp2=400.0, kd2=40.0)
+    tsc = TscQp(robot, [], outputs, RABBIT_ENVELOPE, TscSettings(kp2=400.0, kd2=40.0))
     q, v = np.zeros(4), np.array([6.0, -6.0, 3.0, 8.0])  # fast joints: the voltage line binds
     result = tsc.compute(robot.compute(q, v), {"joints": constant([1.5, -1.5, 1.5, -1.5])}, [])
     lower, upper = result.task.tau_lower_nm, result.task.tau_upper_nm
@@ -235,7 +242,8 @@ def _simulate_hung(controller, desired, q0, v0, seconds, dt=1e-3):  # type: igno
 
 def test_clf_decays_at_least_at_gamma_over_epsilon_while_feasible() -> None:
     robot, outputs = hung()
-    controller = ClfQp(robot, [], outputs, RABBIT_ENVELOPE, epsilon=0.1, relaxation_penalty=1e8)
+    settings = ClfSettings(epsilon=0.1, relaxation_penalty=1e8, torque_rate_weight=0.0)
+    controller = ClfQp(robot, [], outputs, RABBIT_ENVELOPE, settings)
     desired = {"joints": constant([0.2, -0.3, -0.1, 0.4])}
     q0 = np.array([0.1, -0.2, 0.0, 0.3])
     history = _simulate_hung(controller, desired, q0, np.zeros(4), seconds=0.6)
@@ -251,7 +259,7 @@ def test_clf_decays_at_least_at_gamma_over_epsilon_while_feasible() -> None:
 def test_tsc_error_follows_the_gains() -> None:
     robot, outputs = hung()
     kp, kd = 100.0, 20.0  # critically damped, double pole at -10
-    tsc = TscQp(robot, [], outputs, RABBIT_ENVELOPE, kp2=kp, kd2=kd)
+    tsc = TscQp(robot, [], outputs, RABBIT_ENVELOPE, TscSettings(kp2=kp, kd2=kd))
     target = np.array([0.2, -0.3, -0.1, 0.4])
     q0 = target + np.array([0.05, -0.05, 0.04, -0.03])
     history = _simulate_hung(tsc, {"joints": constant(target)}, q0, np.zeros(4), seconds=0.5)
@@ -268,7 +276,8 @@ def test_infeasible_qp_falls_back_flags_and_recovers() -> None:
         positive=DirectionParams(peak_torque_nm=1.0, knee_speed_rad_s=4, no_load_speed_rad_s=10),
         continuous_torque_nm=0.5,
     )
-    controller = ClfQp(robot, [], outputs, TorqueEnvelope([weak] * 4), epsilon=0.05, relaxed=False)
+    settings = ClfSettings(epsilon=0.05, relaxed=False, torque_rate_weight=0.0)
+    controller = ClfQp(robot, [], outputs, TorqueEnvelope([weak] * 4), settings)
     target = np.array([0.2, -0.3, -0.1, 0.4])
     near = robot.compute(target + 1e-4, np.zeros(4))
     good = controller.compute(near, {"joints": constant(target)}, [])
@@ -316,7 +325,13 @@ def test_osqp_workspace_persists_and_agrees_on_tsc() -> None:
 def test_torque_rate_cost_has_the_analytic_minimizer() -> None:
     robot, outputs = hung()
     weight = 0.05
-    tsc = TscQp(robot, [], outputs, RABBIT_ENVELOPE, torque_rate_weight=weight)
+    tsc = TscQp(
+        robot,
+        [],
+        outputs,
+        RABBIT_ENVELOPE,
+        TscSettings(kp2=100.0, kd2=20.0, torque_rate_weight=weight),
+    )
     previous = np.array([5.0, -3.0, 2.0, 1.0])
     tsc.fallback.last_good = previous.copy()
     q, v = np.array([0.2, -0.3, -0.1, 0.4]), np.array([0.1, 0.0, -0.2, 0.3])
@@ -327,5 +342,49 @@ def test_torque_rate_cost_has_the_analytic_minimizer() -> None:
     expected = np.linalg.solve(hessian, -2 * a.T @ residual + 2 * weight * previous)
     np.testing.assert_allclose(result.torque_nm, expected, rtol=1e-8, atol=1e-8)
     assert "torque_rate" in result.problem.cost_terms
-    with pytest.raises(Exception, match="torque_rate_weight must be >= 0"):
-        TscQp(robot, [], outputs, RABBIT_ENVELOPE, torque_rate_weight=-1.0)
+    with pytest.raises(ValidationError, match="torque_rate_weight"):
+        TscSettings(torque_rate_weight=-1.0)
+
+
+def test_settings_defaults_are_the_old_walking_defaults() -> None:
+    """The values WALKING_DEFAULTS, the QPs' keyword defaults and OSQP_SETTINGS held before the
+    settings were typed, down to the arrays the walking QPs are built with."""
+    settings = ControllerSettings()
+    assert settings.backend == "daqp"
+    assert settings.tsc.kp1 == 10.0
+    assert settings.tsc.kp2 == (100.0, 100.0, 400.0, 400.0)
+    assert settings.tsc.kd2 == (20.0, 20.0, 40.0, 40.0)
+    assert settings.tsc.torque_rate_weight == 0.0
+    clf = settings.clf
+    assert (clf.epsilon, clf.torque_rate_weight, clf.relaxation_penalty) == (0.1, 0.03, 1e6)
+    assert clf.relaxed and clf.clf_method == "ctle"
+    for block in (settings.clf, settings.tsc):
+        assert block.contact_axes == "xz" and block.friction_coefficient == 0.6
+        assert block.torque_regularization == 1e-8 and block.fallback_decay == 0.9
+    assert OsqpBackend().settings == {
+        "eps_abs": 1e-8,
+        "eps_rel": 1e-8,
+        "polishing": False,
+        "max_iter": 4000,
+        "verbose": False,
+        "warm_starting": True,
+    }
+    proxqp = ProxqpBackend()
+    assert (proxqp.eps_abs, proxqp.max_iter) == (1e-9, 1000)
+    robot = RobotModel(DESCRIPTION)
+    tsc = TscQp(robot, [], walking_outputs(robot), RABBIT_ENVELOPE, settings.tsc)
+    np.testing.assert_array_equal(tsc.kp2, [100.0, 100.0, 400.0, 400.0])
+    np.testing.assert_array_equal(tsc.kd2, [20.0, 20.0, 40.0, 40.0])
+    assert tsc.kp1.shape == (0,) and tsc.backend.name == "daqp"
+
+
+def test_a_gain_vector_of_the_wrong_length_is_refused() -> None:
+    with pytest.raises(ValidationError, match=r"tsc\.kp2 has 3 gains, the outputs have 4 rows"):
+        ControllerSettings(tsc=TscSettings(kp2=(100.0, 100.0, 400.0)))
+    with pytest.raises(ValidationError, match=r"tsc\.kp1 has 1 gains, the outputs have 0 rows"):
+        ControllerSettings.model_validate({"tsc": {"kp1": [10.0]}})
+    robot, outputs = hung()
+    with pytest.raises(ConfigError, match="kd2 has 2 gains, the outputs have 4 rows"):
+        TscQp(robot, [], outputs, RABBIT_ENVELOPE, TscSettings(kd2=(20.0, 20.0)))
+    with pytest.raises(ValidationError, match="epsilom"):
+        ClfSettings.model_validate({"epsilom": 0.2})

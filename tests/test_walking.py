@@ -8,9 +8,14 @@ import pytest
 
 from controller.gait import GaitParams, GaitPlanner
 from controller.hlip import Hlip
+from controller.qp.backends import OsqpBackend, ProxqpBackend
+from controller.settings import ControllerSettings
+from controller.walk_brain import WalkBrain
 from controller.walk_run import Push, WalkConfig, WalkLog
 from hil.config.wiring import load_wiring
 from hil.rig.direct import run_direct
+from hil.rig.plant import Plant
+from hil.rig.scenario import standing_pose
 
 WIRING = load_wiring(Path(__file__).parents[1] / "configs/robots/rabbit_wiring.yaml")
 
@@ -87,6 +92,27 @@ def _check_walk(log: WalkLog, speed: float, rel: float = 0.05) -> None:
         assert abs(log.mean_speed_m_s()) < 0.05
     else:
         assert log.mean_speed_m_s() == pytest.approx(speed, rel=rel)
+
+
+@pytest.mark.parametrize(("controller", "backend"), [("clf", "osqp"), ("tsc", "proxqp")])
+def test_the_settings_backend_solves_the_walking_qp(controller: str, backend: str) -> None:
+    qp = ControllerSettings.model_validate({"backend": backend, backend: {"max_iter": 321}})
+    config = WalkConfig(controller=controller, hold_s=0.0, qp=qp)  # type: ignore[arg-type]
+    brain = WalkBrain(WIRING.description, WIRING.joint_envelope(), config)
+    plant = Plant(WIRING.description, timestep_s=config.dt_s)
+    plant.set_state(standing_pose(plant, pitch_rad=config.gait.torso_pitch_rad))
+    truth = plant.ground_truth()
+    terms = brain.robot.compute(truth.q, truth.v)
+    contact = {"left": True, "right": True}
+    tick = brain.tick(0.0, terms, plant.measure().joint_velocity_rad_s, contact)
+    assert tick.qp_success and tick.qp_iterations > 0 and not tick.qp_fallback
+    left, right = (brain.walker.controllers[side].backend for side in ("left", "right"))
+    assert left.name == right.name == backend
+    assert left is not right  # one workspace per stance domain
+    for solver in (left, right):
+        assert isinstance(solver, OsqpBackend | ProxqpBackend)
+        limit = solver.settings["max_iter"] if isinstance(solver, OsqpBackend) else solver.max_iter
+        assert limit == 321
 
 
 @pytest.mark.parametrize("controller", ["clf", "tsc"])

@@ -3,7 +3,6 @@
 from collections.abc import Callable
 from dataclasses import asdict, dataclass
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 
@@ -48,7 +47,6 @@ def controller_loop(
     beat: Callable[[int], None] | None,
     run_id: str,
     can_log: str | None,
-    options: dict[str, Any],
 ) -> NodeLoop:
     """The controller node of an experiment on its ports, with its CAN log and telemetry."""
     wiring = experiment.load_wiring()
@@ -57,7 +55,6 @@ def controller_loop(
         experiment.walk,
         experiment.sensor_bus_of(wiring),
         experiment.stale_limit_s,
-        **options,
     )
     log = CanLog(Path(can_log)) if can_log else None
     publisher = node_publisher(experiment, wiring, "controller", CONTROLLER_TYPES, run_id)

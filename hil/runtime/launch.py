@@ -55,7 +55,6 @@ def node_loop(
     beat: Beat,
     run_id: str,
     can_log: str | None,
-    options: dict[str, Any],
 ) -> NodeLoop:
     """One node of the experiment on its ports. Imported by role, so that a controller process
     never imports the rig (nor MuJoCo)."""
@@ -65,7 +64,7 @@ def node_loop(
         return rig_loop(experiment, ports, stop, beat, run_id)
     from hil.robot.report import controller_loop
 
-    return controller_loop(experiment, ports, stop, beat, run_id, can_log, options)
+    return controller_loop(experiment, ports, stop, beat, run_id, can_log)
 
 
 def node_report(loop: NodeLoop) -> Any:
@@ -102,7 +101,6 @@ def _node_process(
     beat: Any,
     run_id: str,
     can_log: str | None,
-    options: dict[str, Any],
     parent_pid: int,
 ) -> None:
     """A spawned node: open its ports, run, put ("report"|"error", role, payload) on `results`."""
@@ -116,7 +114,7 @@ def _node_process(
 
         loop: NodeLoop | None = None
         try:
-            loop = node_loop(role, experiment, ports, stop, heartbeat, run_id, can_log, options)
+            loop = node_loop(role, experiment, ports, stop, heartbeat, run_id, can_log)
             if role == "rig":
                 rig_ready.set()
             else:
@@ -151,7 +149,6 @@ class HilSession:
         can_log: str | None = None,
         progress: Callable[[int, int], None] | None = None,
         record: Path | None = None,
-        **controller_options: Any,
     ) -> None:
         """`record`: an MCAP file for the run's telemetry (needs telemetry enabled)."""
         if record is not None and not experiment.telemetry.enabled:
@@ -167,7 +164,6 @@ class HilSession:
         self.bus = experiment.bus.resolved(wiring.buses, self.run_id)
         self.can_log = can_log
         self.progress = progress
-        self.options = controller_options
         self.processes: dict[str, BaseProcess] = {}
         self._started = 0.0
 
@@ -193,7 +189,6 @@ class HilSession:
                         beat if role == "controller" else None,
                         self.run_id,
                         self.can_log,
-                        self.options,
                     )
                 )
             for loop in loops:
@@ -278,7 +273,6 @@ class HilSession:
                         self._beats[role],
                         self.run_id,
                         self.can_log,
-                        self.options,
                         os.getpid(),
                     ),
                 )
