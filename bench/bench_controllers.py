@@ -31,7 +31,7 @@ from hil.walk_setup import FEET, TORSO_FRAME, joint_envelope
 from hil.wiring import load_wiring
 
 ROOT = Path(__file__).parents[1]
-WIRING = load_wiring(ROOT / "configs/robots/rabbit_wiring.yaml")
+WIRING = load_wiring(ROOT / "configs/robots/rabbit/wiring.yaml")
 DESCRIPTION = WIRING.description
 N_TICKS = 2000
 SETTLE_S = 2.0

@@ -19,7 +19,7 @@ def main() -> None:
     rows = []
     rng = np.random.default_rng(0)
     for name in ("rabbit", "bolt"):
-        description = load_robot_description(ROBOTS / f"{name}.yaml")
+        description = load_robot_description(ROBOTS / name / "robot.yaml")
         robot = RobotModel(description)
         plant = Plant(description)
         q = robot.neutral()

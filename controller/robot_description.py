@@ -1,17 +1,21 @@
 """A robot description file: which model file to read and what in it the stack needs.
 
     name: rabbit
-    model: rabbit.xml                 # MJCF or URDF, path relative to this file
+    model: robot.xml                  # MJCF or URDF, path relative to this file
+    scene: scene.xml                  # optional, MJCF model only: what MuJoCo (the plant)
+                                      #   compiles, the robot's world; it includes the model
     add_free_flyer: false             # true for a URDF whose base is free (3D robots)
     actuated_joints: [left_hip, ...]  # in the order torques are given
     contact_points: [left_foot, ...]  # frames: a MuJoCo site or body, a Pinocchio frame
     contact_geoms: {left_foot: [left_foot]}   # optional: geoms whose contacts count
     imu_frame: imu                    # where the IMU sits (site or body)
 
-Validated once at load; unknown keys and a missing model file are errors.
+Validated once at load; unknown keys, a missing model or scene file and a scene that does not
+include the model file are errors. Without a scene, MuJoCo compiles the model file as it is.
 """
 
 import sysconfig
+import xml.etree.ElementTree as ET
 from pathlib import Path
 
 from pydantic import BaseModel, ConfigDict, Field, model_validator
@@ -26,6 +30,7 @@ class RobotDescription(BaseModel):
     name: str = Field(min_length=1)
     parameter_set: str = ""
     model: Path
+    scene: Path | None = None
     add_free_flyer: bool = False
     actuated_joints: list[str] = Field(min_length=1)
     contact_points: list[str] = Field(min_length=1)
@@ -69,10 +74,36 @@ def resolve_model_path(model: str, relative_to: Path) -> Path:
 def load_robot_description(path: Path) -> RobotDescription:
     """Load a description; its model path is resolved relative to the description file."""
     data = read_yaml(path)
-    if isinstance(data, dict) and isinstance(data.get("model"), str):
-        data["model"] = str(resolve_model_path(data["model"], path.parent))
+    if isinstance(data, dict):
+        for key in ("model", "scene"):
+            if isinstance(data.get(key), str):
+                data[key] = str(resolve_model_path(data[key], path.parent))
     description = validate(RobotDescription, data, str(path))
     model = description.model
     if not model.is_file():
         raise ConfigError(f"{path}: model: model file {model} does not exist")
-    return description.model_copy(update={"model": model.resolve()})
+    model = model.resolve()
+    scene = description.scene
+    if scene is not None:
+        scene = _checked_scene(path, scene, model, description.model_format)
+    return description.model_copy(update={"model": model, "scene": scene})
+
+
+def _checked_scene(path: Path, scene: Path, model: Path, model_format: str) -> Path:
+    """The scene file, resolved: it exists, is MJCF, and includes the (MJCF) model file."""
+    if model_format != "mjcf":
+        raise ConfigError(f"{path}: scene: needs an MJCF model (the scene includes it)")
+    if not scene.is_file():
+        raise ConfigError(f"{path}: scene: scene file {scene} does not exist")
+    scene = scene.resolve()
+    try:
+        root = ET.parse(scene).getroot()
+    except ET.ParseError as exc:
+        raise ConfigError(f"{path}: scene: {scene} is not XML: {exc}") from exc
+    included = {(scene.parent / e.get("file", "")).resolve() for e in root.iter("include")}
+    if model not in included:
+        raise ConfigError(
+            f"{path}: scene: {scene} does not include the model file {model.name} "
+            f'(<include file="{model.name}"/>)'
+        )
+    return scene

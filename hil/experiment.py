@@ -1,6 +1,6 @@
 """An experiment file: what `hil run` runs. Every key is optional; unknown keys are errors.
 
-wiring: ../robots/rabbit_wiring.yaml   # relative to this file
+wiring: ../robots/rabbit/wiring.yaml   # relative to this file
 mode: lockstep                         # or realtime
 bus: {kind: udp_multicast}             # virtual | udp_multicast | socketcan, + channels
 sensor_bus: can0                       # where the IMU and contact nodes sit (default: first)
@@ -32,7 +32,7 @@ from motor_models.config_io import load_model
 from motor_models.errors import ConfigError
 from motor_models.spec import OdriveProtocol
 
-DEFAULT_WIRING = Path(__file__).parents[1] / "configs" / "robots" / "rabbit_wiring.yaml"
+DEFAULT_WIRING = Path(__file__).parents[1] / "configs" / "robots" / "rabbit" / "wiring.yaml"
 Mode = Literal["lockstep", "realtime"]
 
 

@@ -1,9 +1,11 @@
 """Build the MuJoCo model of a robot from its description (the same file Pinocchio reads).
 
-MJCF is compiled as it is. URDF goes through MjSpec: meshes under `package://` of
-example-robot-data are resolved, visuals are discarded, fixed links are kept as bodies (so foot
-frames survive), a free joint named `root_joint` (Pinocchio's name for the free flyer) is added
-when the description asks, and one torque actuator per actuated joint.
+MJCF is compiled as it is: the description's scene when it names one (the robot's world: it
+includes the model file and adds the ground), else the model file alone. URDF goes through
+MjSpec: meshes under `package://` of example-robot-data are resolved, visuals are discarded,
+fixed links are kept as bodies (so foot frames survive), a free joint named `root_joint`
+(Pinocchio's name for the free flyer) is added when the description asks, and one torque
+actuator per actuated joint.
 """
 
 import re
@@ -33,10 +35,11 @@ def _urdf_spec(description: RobotDescription) -> mujoco.MjSpec:
 
 
 def build_mujoco_model(description: RobotDescription) -> mujoco.MjModel:
-    """Compile the robot's model; errors name the file."""
+    """Compile the robot's model (its scene, if any); errors name the file."""
+    path = description.scene or description.model
     try:
         if description.model_format == "urdf":
             return _urdf_spec(description).compile()
-        return mujoco.MjModel.from_xml_path(str(description.model))
+        return mujoco.MjModel.from_xml_path(str(path))
     except ValueError as exc:
-        raise ConfigError(f"{description.model}: MuJoCo cannot load the model: {exc}") from exc
+        raise ConfigError(f"{path}: MuJoCo cannot load the model: {exc}") from exc

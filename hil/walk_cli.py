@@ -10,7 +10,7 @@ from hil.direct import run_direct
 from hil.walk_run import Push, WalkConfig, WalkLog
 from hil.wiring import load_wiring
 
-DEFAULT_WIRING = Path(__file__).parents[1] / "configs" / "robots" / "rabbit_wiring.yaml"
+DEFAULT_WIRING = Path(__file__).parents[1] / "configs" / "robots" / "rabbit" / "wiring.yaml"
 
 
 def _parse_push(text: str) -> Push:

@@ -1,6 +1,6 @@
 """A robot's wiring: for each actuated joint, its motor, CAN bus, CAN id, direction and zero.
 
-    robot: rabbit.yaml                      # the description it wires (relative path)
+    robot: robot.yaml                       # the description it wires (relative path)
     joints:
       left_hip: {motor: RABBIT-HD50, bus: can0, can_id: 1, direction: 1, zero_offset_rad: 0.0}
       right_knee: {calibration: cal/right_knee.yaml, bus: can1, can_id: 4, direction: -1}

@@ -4,7 +4,7 @@ from pathlib import Path
 
 import yaml
 
-WIRING = Path(__file__).parents[1] / "configs/robots/rabbit_wiring.yaml"
+WIRING = Path(__file__).parents[1] / "configs/robots/rabbit/wiring.yaml"
 
 
 def wiring_with_motor_file(motor_file: Path) -> Path:

@@ -16,7 +16,7 @@ from hil.session import HilResult, HilSession
 from hil.walk_run import WalkConfig
 from motor_models.protocols.mit import MitSpecial
 
-ONE_BUS = Path(__file__).parents[1] / "configs/robots/rabbit_wiring_one_bus.yaml"
+ONE_BUS = Path(__file__).parents[1] / "configs/robots/rabbit/wiring_one_bus.yaml"
 
 
 def _run(

@@ -16,8 +16,8 @@ from hil.walk_setup import FEET, TORSO_FRAME, standing_pose
 from motor_models.errors import ConfigError, HilError
 
 ROBOTS = Path(__file__).parents[1] / "configs" / "robots"
-RABBIT = load_robot_description(ROBOTS / "rabbit.yaml")
-BOLT = load_robot_description(ROBOTS / "bolt.yaml")
+RABBIT = load_robot_description(ROBOTS / "rabbit" / "robot.yaml")
+BOLT = load_robot_description(ROBOTS / "bolt" / "robot.yaml")
 BOLT_FEET = {"left": "FL_FOOT", "right": "FR_FOOT"}
 GROUND_HEIGHT_M = 0.01 - 1.0e-5
 """RABBIT's foot point (the 1 cm sphere's centre) at rest: MuJoCo's contact settles it about

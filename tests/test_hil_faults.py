@@ -90,10 +90,10 @@ def test_invalid_experiment_files_name_the_problem(tmp_path: Path) -> None:
 
 
 def test_experiment_file_paths_are_relative_to_the_file(tmp_path: Path) -> None:
-    wiring = Path(__file__).parents[1] / "configs/robots/rabbit_wiring.yaml"
+    wiring = Path(__file__).parents[1] / "configs/robots/rabbit/wiring.yaml"
     (tmp_path / "robots").mkdir()
     (tmp_path / "robots" / "w.yaml").write_text(
-        wiring.read_text().replace("robot: rabbit.yaml", f"robot: {wiring.parent / 'rabbit.yaml'}")
+        wiring.read_text().replace("robot: robot.yaml", f"robot: {wiring.parent / 'robot.yaml'}")
     )
     path = tmp_path / "e.yaml"
     path.write_text("wiring: robots/w.yaml\nwalk: {speed_profile: [{time_s: 4, speed_m_s: 0.2}]}\n")

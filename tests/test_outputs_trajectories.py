@@ -16,7 +16,9 @@ from controller.robot_model import RobotModel
 from controller.trajectories import Bezier, Sinusoid
 from motor_models.errors import ConfigError
 
-ROBOT = RobotModel(load_robot_description(Path(__file__).parents[1] / "configs/robots/rabbit.yaml"))
+ROBOT = RobotModel(
+    load_robot_description(Path(__file__).parents[1] / "configs/robots/rabbit/robot.yaml")
+)
 
 
 def test_bezier_endpoints_and_derivatives() -> None:

@@ -47,7 +47,7 @@ def mujoco_point(
 
 @pytest.mark.parametrize(("robot", "mass_kg"), [("rabbit", 32.0), ("bolt", None)])
 def test_mujoco_and_pinocchio_agree_at_random_states(robot: str, mass_kg: float | None) -> None:
-    description = load_robot_description(ROBOTS / f"{robot}.yaml")
+    description = load_robot_description(ROBOTS / robot / "robot.yaml")
     pin_robot = RobotModel(description)
     model = build_mujoco_model(description)
     data = mujoco.MjData(model)
@@ -86,7 +86,7 @@ def test_mujoco_and_pinocchio_agree_at_random_states(robot: str, mass_kg: float 
 
 
 def test_drift_terms_match_finite_differences_of_the_jacobians() -> None:
-    robot = RobotModel(load_robot_description(ROBOTS / "rabbit.yaml"))
+    robot = RobotModel(load_robot_description(ROBOTS / "rabbit" / "robot.yaml"))
     rng = np.random.default_rng(3)
     q, v = rng.uniform(-1, 1, robot.nq), rng.uniform(-2, 2, robot.nv)
     h = 1e-6
@@ -99,17 +99,17 @@ def test_drift_terms_match_finite_differences_of_the_jacobians() -> None:
 
 
 def test_actuation_matrix_selects_the_actuated_joints_by_name() -> None:
-    robot = RobotModel(load_robot_description(ROBOTS / "rabbit.yaml"))
+    robot = RobotModel(load_robot_description(ROBOTS / "rabbit" / "robot.yaml"))
     expected = np.zeros((7, 4))
     expected[3:, :] = np.eye(4)  # base x, z, pitch unactuated
     np.testing.assert_array_equal(robot.actuation, expected)
-    bolt = RobotModel(load_robot_description(ROBOTS / "bolt.yaml"))
+    bolt = RobotModel(load_robot_description(ROBOTS / "bolt" / "robot.yaml"))
     assert bolt.actuation.shape == (12, 6)
     assert bolt.actuation[:6].sum() == 0.0
 
 
 def test_planar_walker_pitch_and_feet_at_the_neutral_pose() -> None:
-    robot = RobotModel(load_robot_description(ROBOTS / "rabbit.yaml"))
+    robot = RobotModel(load_robot_description(ROBOTS / "rabbit" / "robot.yaml"))
     terms = robot.compute(robot.neutral(), np.zeros(robot.nv))
     np.testing.assert_allclose(terms.frames["left_foot"].position, [0.0, 0.0, 0.0], atol=1e-12)
     # COM: (12 * 1.04 + 2 * 6.8 * 0.69 + 2 * 3.2 * 0.16) / 32
@@ -131,8 +131,8 @@ def test_missing_model_file_is_named(tmp_path: Path) -> None:
 def test_unknown_joint_or_frame_in_description_is_named(tmp_path: Path) -> None:
     path = tmp_path / "robot.yaml"
     path.write_text(
-        f"name: x\nmodel: {ROBOTS / 'rabbit.xml'}\nactuated_joints: [left_hip, left_ankle]\n"
-        "contact_points: [left_foot]\nimu_frame: imu\n",
+        f"name: x\nmodel: {ROBOTS / 'rabbit' / 'robot.xml'}\n"
+        "actuated_joints: [left_hip, left_ankle]\ncontact_points: [left_foot]\nimu_frame: imu\n",
         encoding="utf-8",
     )
     with pytest.raises(ConfigError, match=r"no joint 'left_ankle' \(joints: .*left_hip"):
@@ -140,7 +140,7 @@ def test_unknown_joint_or_frame_in_description_is_named(tmp_path: Path) -> None:
 
 
 def test_terms_of_one_tick_do_not_change_with_the_next() -> None:
-    robot = RobotModel(load_robot_description(ROBOTS / "rabbit.yaml"))
+    robot = RobotModel(load_robot_description(ROBOTS / "rabbit" / "robot.yaml"))
     q, v = robot.neutral(), np.full(robot.nv, 0.3)
     first = robot.compute(q, v)
     snapshot = {
@@ -170,3 +170,49 @@ def test_terms_of_one_tick_do_not_change_with_the_next() -> None:
         np.testing.assert_array_equal(now, snapshot[name])
     np.testing.assert_array_equal(first.mass_matrix, mass)
     np.testing.assert_array_equal(first.com_position, com)
+
+
+def test_the_plant_compiles_the_scene_the_robot_file_is_the_robot_alone() -> None:
+    description = load_robot_description(ROBOTS / "rabbit" / "robot.yaml")
+    assert description.scene == (ROBOTS / "rabbit" / "scene.xml").resolve()
+    scene = build_mujoco_model(description)
+    alone = build_mujoco_model(description.model_copy(update={"scene": None}))
+    ground = mujoco.mj_name2id(scene, mujoco.mjtObj.mjOBJ_GEOM, "ground")
+    assert ground == 0 and scene.geom_bodyid[ground] == 0  # world geom 0, as before the split
+    assert mujoco.mj_name2id(alone, mujoco.mjtObj.mjOBJ_GEOM, "ground") == -1
+    assert (scene.ngeom, scene.nlight) == (alone.ngeom + 1, alone.nlight + 1)
+    assert (scene.nbody, scene.nq, scene.nu, scene.nsensor) == (
+        alone.nbody,
+        alone.nq,
+        alone.nu,
+        alone.nsensor,
+    )
+    np.testing.assert_array_equal(scene.body_mass, alone.body_mass)
+    assert scene.opt.timestep == alone.opt.timestep == 0.001
+
+
+def write_description(tmp_path: Path, model: str, scene: str | None = None) -> Path:
+    path = tmp_path / "robot.yaml"
+    text = f"name: x\nmodel: {model}\nactuated_joints: [a]\ncontact_points: [f]\nimu_frame: i\n"
+    path.write_text(text + (f"scene: {scene}\n" if scene else ""), encoding="utf-8")
+    return path
+
+
+def test_scene_without_the_model_file_or_for_urdf_is_named(tmp_path: Path) -> None:
+    robot = ROBOTS / "rabbit" / "robot.xml"
+    with pytest.raises(ConfigError, match=r"scene: scene file .*nowhere\.xml does not exist"):
+        load_robot_description(write_description(tmp_path, str(robot), "nowhere.xml"))
+    (tmp_path / "world.xml").write_text('<mujoco><include file="other.xml"/></mujoco>')
+    with pytest.raises(ConfigError, match=r"world\.xml does not include the model file robot\.xml"):
+        load_robot_description(write_description(tmp_path, str(robot), "world.xml"))
+    (tmp_path / "robot.urdf").write_text("<robot name='x'/>")
+    with pytest.raises(ConfigError, match="scene: needs an MJCF model"):
+        load_robot_description(write_description(tmp_path, "robot.urdf", "world.xml"))
+
+
+def test_a_scene_next_to_a_copied_robot_file_is_accepted(tmp_path: Path) -> None:
+    (tmp_path / "r.xml").write_text((ROBOTS / "rabbit" / "robot.xml").read_text())
+    (tmp_path / "world.xml").write_text('<mujoco><include file="r.xml"/></mujoco>')
+    description = load_robot_description(write_description(tmp_path, "r.xml", "world.xml"))
+    assert description.scene == (tmp_path / "world.xml").resolve()
+    assert build_mujoco_model(description).nbody == 6

@@ -12,7 +12,7 @@ from hil.direct import run_direct
 from hil.walk_run import Push, WalkConfig, WalkLog
 from hil.wiring import load_wiring
 
-WIRING = load_wiring(Path(__file__).parents[1] / "configs/robots/rabbit_wiring.yaml")
+WIRING = load_wiring(Path(__file__).parents[1] / "configs/robots/rabbit/wiring.yaml")
 
 
 def test_hlip_orbit_is_period_one() -> None:

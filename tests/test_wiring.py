@@ -13,11 +13,11 @@ from motor_models.catalog import default_catalog
 from motor_models.errors import ConfigError
 
 ROBOTS = Path(__file__).parents[1] / "configs" / "robots"
-GOOD = yaml.safe_load((ROBOTS / "rabbit_wiring.yaml").read_text(encoding="utf-8"))
+GOOD = yaml.safe_load((ROBOTS / "rabbit" / "wiring.yaml").read_text(encoding="utf-8"))
 
 
 def write(tmp_path: Path, document: dict[str, object]) -> Path:
-    document = {**document, "robot": str(ROBOTS / "rabbit.yaml")}
+    document = {**document, "robot": str(ROBOTS / "rabbit" / "robot.yaml")}
     path = tmp_path / "wiring.yaml"
     path.write_text(yaml.safe_dump(document), encoding="utf-8")
     return path
@@ -28,7 +28,7 @@ def joints() -> dict[str, dict[str, object]]:
 
 
 def test_shipped_wiring_loads_in_actuated_order() -> None:
-    wiring = load_wiring(ROBOTS / "rabbit_wiring.yaml")
+    wiring = load_wiring(ROBOTS / "rabbit" / "wiring.yaml")
     assert [j.joint for j in wiring.joints] == ["left_hip", "left_knee", "right_hip", "right_knee"]
     assert wiring.buses == ("can0", "can1")
     assert all(j.motor.name == "RABBIT-HD50" for j in wiring.joints)

@@ -1,6 +1,6 @@
 # The walker over udp_multicast (two processes), CLF-QP, speeding up mid-run, one push.
 #   hil run configs/experiments/walk_udp_clf.yaml --can-log out/walk_udp_clf.log
-wiring: ../robots/rabbit_wiring.yaml
+wiring: ../robots/rabbit/wiring.yaml
 mode: lockstep
 bus: {kind: udp_multicast}
 walk:

@@ -1,5 +1,6 @@
 <!--
-  The five-link planar walker RABBIT, for MuJoCo (plant) and Pinocchio (controller model).
+  The five-link planar walker RABBIT, the robot alone: Pinocchio (controller model) reads this
+  file; MuJoCo (plant) reads scene.xml, which includes it and adds the ground and a light.
   Parameter set: "FROST five_link_walker / SimRabbit" (Westervelt et al. 2007), see
   shared/reference/rabbit.md: torso 12 kg, femurs 6.8 kg, tibias 3.2 kg, total 32 kg.
   Planar floating base: slide x, slide z, hinge pitch on the torso (origin at the hip).
@@ -14,15 +15,13 @@
   <option timestep="0.001" gravity="0 0 -9.81" integrator="implicitfast"/>
   <default>
     <joint damping="0" armature="0"/>
-    <!-- robot geoms collide with the ground only (contype 1, conaffinity 0) -->
+    <!-- robot geoms collide with the ground only (contype 1, conaffinity 0; scene.xml) -->
     <geom contype="1" conaffinity="0" friction="0.8 0.005 0.0001" solref="0.004 1" solimp="0.9 0.95 0.001"/>
     <default class="link">
       <geom type="capsule" size="0.03" rgba="0.6 0.6 0.7 1"/>
     </default>
   </default>
   <worldbody>
-    <light pos="0 -3 3" dir="0 1 -1"/>
-    <geom name="ground" type="plane" size="50 2 0.1" contype="1" conaffinity="1" rgba="0.85 0.85 0.8 1"/>
     <body name="torso" pos="0 0 0.8">
       <joint name="base_x" type="slide" axis="1 0 0"/>
       <joint name="base_z" type="slide" axis="0 0 1"/>

@@ -1,7 +1,8 @@
-# The five-link planar walker (RABBIT). Parameters: see rabbit.xml.
+# The five-link planar walker (RABBIT). Parameters: see robot.xml.
 name: rabbit
 parameter_set: FROST five_link_walker / SimRabbit (Westervelt et al. 2007)
-model: rabbit.xml
+model: robot.xml    # the robot alone (Pinocchio, and MuJoCo through the scene)
+scene: scene.xml    # MuJoCo's plant: robot.xml on the ground
 actuated_joints: [left_hip, left_knee, right_hip, right_knee]
 contact_points: [left_foot, right_foot]
 contact_geoms:
