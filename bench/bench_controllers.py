@@ -13,11 +13,11 @@ import time
 from collections.abc import Iterator, Mapping, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass
-from pathlib import Path
 from unittest import mock
 
 import numpy as np
 
+import configs
 from bench.timing import fixed_work_us, machine_line
 from controller.gait import GaitParams
 from controller.qp import available_backends, make_backend
@@ -30,8 +30,7 @@ from hil.walk_run import WalkConfig
 from hil.walk_setup import FEET, TORSO_FRAME, joint_envelope
 from hil.wiring import load_wiring
 
-ROOT = Path(__file__).parents[1]
-WIRING = load_wiring(ROOT / "configs/robots/rabbit/wiring.yaml")
+WIRING = load_wiring(configs.path("robots/rabbit/wiring.yaml"))
 DESCRIPTION = WIRING.description
 N_TICKS = 2000
 SETTLE_S = 2.0

@@ -3,16 +3,15 @@
 Run: ./dev.sh bench   (or .venv/bin/python -m bench.bench_robot_model)
 """
 
-from pathlib import Path
-
 import numpy as np
 
+import configs
 from bench.timing import print_table, time_call_us
 from controller.robot_description import load_robot_description
 from controller.robot_model import RobotModel
 from hil.plant import Plant
 
-ROBOTS = Path(__file__).parents[1] / "configs" / "robots"
+ROBOTS = configs.path("robots")
 
 
 def main() -> None:

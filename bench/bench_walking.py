@@ -6,17 +6,17 @@ Run: ./dev.sh bench   (or .venv/bin/python -m bench.bench_walking)
 """
 
 import time
-from pathlib import Path
 
 import numpy as np
 
+import configs
 from bench.timing import machine_line
 from controller.gait import GaitParams
 from hil.direct import run_direct
 from hil.walk_run import Push, WalkConfig, WalkLog
 from hil.wiring import Wiring, load_wiring
 
-WIRING = load_wiring(Path(__file__).parents[1] / "configs/robots/rabbit/wiring.yaml")
+WIRING = load_wiring(configs.path("robots/rabbit/wiring.yaml"))
 SPEEDS = (0.0, 0.25, 0.5, 0.75, 1.0, -0.25)
 SWEEP_S = 20.0
 PUSH_AT_S = 6.0

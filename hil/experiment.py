@@ -21,6 +21,7 @@ from typing import Literal
 
 from pydantic import BaseModel, ConfigDict, Field
 
+import configs
 from hil.bus import BusConfig
 from hil.can_timing.faults import ALL_BUSES, Faults
 from hil.link_health import DEFAULT_STALE_LIMIT_S
@@ -32,7 +33,7 @@ from motor_models.config_io import load_model
 from motor_models.errors import ConfigError
 from motor_models.spec import OdriveProtocol
 
-DEFAULT_WIRING = Path(__file__).parents[1] / "configs" / "robots" / "rabbit" / "wiring.yaml"
+DEFAULT_WIRING = configs.path("robots/rabbit/wiring.yaml")
 Mode = Literal["lockstep", "realtime"]
 
 

@@ -86,8 +86,9 @@ def run(
 ) -> None:
     """Run a HIL experiment: the rig (MuJoCo plant, emulated motor drivers, IMU and contact
     nodes) and the QP controller as separate nodes talking only CAN. With no file: the
-    five-link walker walks 10 s at 0.5 m/s, lock-step, on the virtual bus. Exits 1 if the
-    robot fell, the controller stopped it (a failed joint) or the run failed."""
+    five-link walker (rabbit, its packaged wiring) walks 10 s at 0.5 m/s, lock-step, on the
+    virtual bus. Exits 1 if the robot fell, the controller stopped it (a failed joint) or the
+    run failed."""
     experiment = load_experiment(experiment_file) if experiment_file else Experiment()
     walk = {"controller": controller, "duration_s": duration_s, "speed_m_s": speed_m_s}
     experiment = _with_options(experiment, bus, channels, mode, walk)

@@ -6,11 +6,12 @@ from pathlib import Path
 import click
 import numpy as np
 
+import configs
 from hil.direct import run_direct
 from hil.walk_run import Push, WalkConfig, WalkLog
 from hil.wiring import load_wiring
 
-DEFAULT_WIRING = Path(__file__).parents[1] / "configs" / "robots" / "rabbit" / "wiring.yaml"
+DEFAULT_WIRING = configs.path("robots/rabbit/wiring.yaml")
 
 
 def _parse_push(text: str) -> Push:
@@ -60,7 +61,8 @@ def summary_lines(log: WalkLog) -> list[str]:
     "wiring_path",
     type=click.Path(exists=True, dir_okay=False, path_type=Path),
     default=DEFAULT_WIRING,
-    show_default=True,
+    help="The robot's wiring file [default: rabbit's, robots/rabbit/wiring.yaml in the "
+    "installed configs package].",
 )
 def walk(
     controller: str,

@@ -4,7 +4,9 @@ from pathlib import Path
 
 import yaml
 
-WIRING = Path(__file__).parents[1] / "configs/robots/rabbit/wiring.yaml"
+import configs
+
+WIRING = configs.path("robots/rabbit/wiring.yaml")
 
 
 def wiring_with_motor_file(motor_file: Path) -> Path:

@@ -7,6 +7,7 @@ from pathlib import Path
 import can
 import pytest
 
+import configs
 from hil.bus import BusConfig, BusTiming
 from hil.can_timing.faults import Faults
 from hil.can_timing.frame_bits import frame_bits
@@ -16,7 +17,7 @@ from hil.session import HilResult, HilSession
 from hil.walk_run import WalkConfig
 from motor_models.protocols.mit import MitSpecial
 
-ONE_BUS = Path(__file__).parents[1] / "configs/robots/rabbit/wiring_one_bus.yaml"
+ONE_BUS = configs.path("robots/rabbit/wiring_one_bus.yaml")
 
 
 def _run(

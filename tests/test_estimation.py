@@ -1,13 +1,13 @@
 """Leg odometry against the MuJoCo plant: real Pinocchio, real MuJoCo, sensors only in."""
 
 import dataclasses
-from pathlib import Path
 from typing import Any
 
 import mujoco
 import numpy as np
 import pytest
 
+import configs
 from controller.estimation import LegOdometry, least_squares
 from controller.robot_description import RobotDescription, load_robot_description
 from controller.robot_model import RobotModel
@@ -15,7 +15,7 @@ from hil.plant import Measurements, Plant
 from hil.walk_setup import FEET, TORSO_FRAME, standing_pose
 from motor_models.errors import ConfigError, HilError
 
-ROBOTS = Path(__file__).parents[1] / "configs" / "robots"
+ROBOTS = configs.path("robots")
 RABBIT = load_robot_description(ROBOTS / "rabbit" / "robot.yaml")
 BOLT = load_robot_description(ROBOTS / "bolt" / "robot.yaml")
 BOLT_FEET = {"left": "FL_FOOT", "right": "FR_FOOT"}

@@ -6,6 +6,7 @@ from pathlib import Path
 import can
 import pytest
 
+import configs
 from hil.bus import BusConfig, open_ports
 from hil.controller_node import ControllerNode
 from hil.errors import BusError, ConfigError, HilError
@@ -90,7 +91,7 @@ def test_invalid_experiment_files_name_the_problem(tmp_path: Path) -> None:
 
 
 def test_experiment_file_paths_are_relative_to_the_file(tmp_path: Path) -> None:
-    wiring = Path(__file__).parents[1] / "configs/robots/rabbit/wiring.yaml"
+    wiring = configs.path("robots/rabbit/wiring.yaml")
     (tmp_path / "robots").mkdir()
     (tmp_path / "robots" / "w.yaml").write_text(
         wiring.read_text().replace("robot: robot.yaml", f"robot: {wiring.parent / 'robot.yaml'}")

@@ -1,8 +1,7 @@
-from pathlib import Path
-
 import numpy as np
 import pytest
 
+import configs
 from controller.outputs import (
     ComHeight,
     ComVelocity,
@@ -16,9 +15,7 @@ from controller.robot_model import RobotModel
 from controller.trajectories import Bezier, Sinusoid
 from motor_models.errors import ConfigError
 
-ROBOT = RobotModel(
-    load_robot_description(Path(__file__).parents[1] / "configs/robots/rabbit/robot.yaml")
-)
+ROBOT = RobotModel(load_robot_description(configs.path("robots/rabbit/robot.yaml")))
 
 
 def test_bezier_endpoints_and_derivatives() -> None:

@@ -1,14 +1,13 @@
-from pathlib import Path
-
 import numpy as np
 import pytest
 
+import configs
 from controller.robot_description import load_robot_description
 from controller.robot_model import RobotModel
 from hil.plant import Plant
 from motor_models.errors import ConfigError, HilError
 
-RABBIT = load_robot_description(Path(__file__).parents[1] / "configs/robots/rabbit/robot.yaml")
+RABBIT = load_robot_description(configs.path("robots/rabbit/robot.yaml"))
 # MuJoCo qpos: base x, base z (offset from the torso's 0.8 m, the straight legs' length), pitch,
 # hips, knees. Standing: the 1 cm foot spheres rest on the ground, sunk by the contact's 4.1 mm.
 STANDING = np.array([0.0, 0.01 - 0.0041, 0.0, 0.0, 0.0, 0.0, 0.0])

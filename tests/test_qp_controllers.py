@@ -1,11 +1,10 @@
 """CLF-QP and TSC-QP on exact expectations (the five-link walker, hung or standing)."""
 
-from pathlib import Path
-
 import numpy as np
 import pinocchio as pin
 import pytest
 
+import configs
 from controller.clf import ResClf
 from controller.clf_qp import ClfQp
 from controller.contact import constrained_dynamics, friction_pyramid, grf_rows
@@ -18,7 +17,7 @@ from controller.tsc_qp import TscQp
 from motor_models.catalog import default_catalog
 from motor_models.envelope import DirectionParams, EnvelopeParams, TorqueEnvelope
 
-DESCRIPTION = load_robot_description(Path(__file__).parents[1] / "configs/robots/rabbit/robot.yaml")
+DESCRIPTION = load_robot_description(configs.path("robots/rabbit/robot.yaml"))
 RABBIT_ENVELOPE = TorqueEnvelope([default_catalog()["RABBIT-HD50"].envelope] * 4)
 JOINTS = DESCRIPTION.actuated_joints
 
@@ -83,7 +82,7 @@ def test_contact_elimination_in_3d_with_two_feet_matches_pinocchio() -> None:
     """Bolt (free flyer, nv 12, six actuators) on both point feet, forces along x, y, z: the
     same accelerations and forces as Pinocchio's own contact dynamics (forwardDynamics), and
     five friction-pyramid rows a contact."""
-    bolt = load_robot_description(Path(__file__).parents[1] / "configs/robots/bolt/robot.yaml")
+    bolt = load_robot_description(configs.path("robots/bolt/robot.yaml"))
     robot = RobotModel(bolt)
     rng = np.random.default_rng(3)
     q = robot.neutral()

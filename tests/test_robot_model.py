@@ -6,13 +6,14 @@ import mujoco
 import numpy as np
 import pytest
 
+import configs
 from controller.robot_description import load_robot_description
 from controller.robot_model import RobotModel
 from hil.mujoco_model import build_mujoco_model
 from hil.state_map import StateMap
 from motor_models.errors import ConfigError
 
-ROBOTS = Path(__file__).parents[1] / "configs" / "robots"
+ROBOTS = configs.path("robots")
 TOLERANCE = 1e-9
 
 

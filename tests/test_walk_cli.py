@@ -3,12 +3,13 @@ from pathlib import Path
 import numpy as np
 from click.testing import CliRunner
 
+import configs
 from hil.cli import cli
 from hil.walk_setup import joint_envelope
 from hil.wiring import load_wiring
 from motor_models.envelope import DirectionParams, EnvelopeParams
 
-WIRING_PATH = Path(__file__).parents[1] / "configs/robots/rabbit/wiring.yaml"
+WIRING_PATH = configs.path("robots/rabbit/wiring.yaml")
 
 
 def test_walk_command_summarizes_and_plots(tmp_path: Path) -> None:

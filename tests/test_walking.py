@@ -1,18 +1,18 @@
 """The five-link walker walks in the direct loop (simulated time)."""
 
 import math
-from pathlib import Path
 
 import numpy as np
 import pytest
 
+import configs
 from controller.gait import GaitParams, GaitPlanner
 from controller.hlip import Hlip
 from hil.direct import run_direct
 from hil.walk_run import Push, WalkConfig, WalkLog
 from hil.wiring import load_wiring
 
-WIRING = load_wiring(Path(__file__).parents[1] / "configs/robots/rabbit/wiring.yaml")
+WIRING = load_wiring(configs.path("robots/rabbit/wiring.yaml"))
 
 
 def test_hlip_orbit_is_period_one() -> None:

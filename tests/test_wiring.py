@@ -3,6 +3,7 @@ from pathlib import Path
 import pytest
 import yaml
 
+import configs
 from hil.wiring import (
     joint_to_motor_position,
     joint_to_motor_torque,
@@ -12,7 +13,7 @@ from hil.wiring import (
 from motor_models.catalog import default_catalog
 from motor_models.errors import ConfigError
 
-ROBOTS = Path(__file__).parents[1] / "configs" / "robots"
+ROBOTS = configs.path("robots")
 GOOD = yaml.safe_load((ROBOTS / "rabbit" / "wiring.yaml").read_text(encoding="utf-8"))
 
 
