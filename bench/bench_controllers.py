@@ -13,11 +13,11 @@ import time
 from collections.abc import Iterator, Mapping, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass
-from pathlib import Path
 from unittest import mock
 
 import numpy as np
 
+import configs
 from bench.timing import fixed_work_us, machine_line
 from controller.gait import GaitParams
 from controller.qp import available_backends, make_backend
@@ -30,8 +30,7 @@ from controller.walking import WalkingController
 from hil.config.wiring import load_wiring
 from hil.rig.direct import run_direct
 
-ROOT = Path(__file__).parents[1]
-WIRING = load_wiring(ROOT / "configs/robots/rabbit_wiring.yaml")
+WIRING = load_wiring(configs.path("robots/rabbit/wiring.yaml"))
 FEET = WIRING.description.feet
 TORSO_FRAME = WIRING.description.imu_frame
 DESCRIPTION = WIRING.description

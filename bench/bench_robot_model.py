@@ -3,23 +3,22 @@
 Run: ./dev.sh bench   (or .venv/bin/python -m bench.bench_robot_model)
 """
 
-from pathlib import Path
-
 import numpy as np
 
+import configs
 from bench.timing import print_table, time_call_us
 from controller.robot_description import load_robot_description
 from controller.robot_model import RobotModel
 from hil.rig.plant import Plant
 
-ROBOTS = Path(__file__).parents[1] / "configs" / "robots"
+ROBOTS = configs.path("robots")
 
 
 def main() -> None:
     rows = []
     rng = np.random.default_rng(0)
     for name in ("rabbit", "bolt"):
-        description = load_robot_description(ROBOTS / f"{name}.yaml")
+        description = load_robot_description(ROBOTS / name / "robot.yaml")
         robot = RobotModel(description)
         plant = Plant(description)
         q = robot.neutral()

@@ -7,6 +7,7 @@ from pathlib import Path
 import can
 import pytest
 
+import configs
 from controller.walk_run import WalkConfig
 from hil.bus.ports import BusConfig, BusTiming
 from hil.bus.timing.faults import Faults
@@ -17,7 +18,7 @@ from hil.runtime.launch import HilSession
 from hil.runtime.result import HilResult
 from motor_models.protocols.mit import MitSpecial
 
-ONE_BUS = Path(__file__).parents[1] / "configs/robots/rabbit_wiring_one_bus.yaml"
+ONE_BUS = configs.path("robots/rabbit/wiring_one_bus.yaml")
 
 
 def _run(

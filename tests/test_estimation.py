@@ -1,13 +1,13 @@
 """Leg odometry against the MuJoCo plant: real Pinocchio, real MuJoCo, sensors only in."""
 
 import dataclasses
-from pathlib import Path
 from typing import Any
 
 import mujoco
 import numpy as np
 import pytest
 
+import configs
 from controller.estimation import LegOdometry, least_squares
 from controller.robot_description import RobotDescription, load_robot_description
 from controller.robot_model import RobotModel
@@ -15,11 +15,11 @@ from hil.rig.plant import Measurements, Plant
 from hil.rig.scenario import standing_pose
 from motor_models.errors import ConfigError, HilError
 
-ROBOTS = Path(__file__).parents[1] / "configs" / "robots"
-RABBIT = load_robot_description(ROBOTS / "rabbit.yaml")
+ROBOTS = configs.path("robots")
+RABBIT = load_robot_description(ROBOTS / "rabbit" / "robot.yaml")
 FEET = RABBIT.feet
 TORSO_FRAME = RABBIT.imu_frame
-BOLT = load_robot_description(ROBOTS / "bolt.yaml")
+BOLT = load_robot_description(ROBOTS / "bolt" / "robot.yaml")
 BOLT_FEET = {"left": "FL_FOOT", "right": "FR_FOOT"}
 GROUND_HEIGHT_M = 0.01 - 1.0e-5
 """RABBIT's foot point (the 1 cm sphere's centre) at rest: MuJoCo's contact settles it about

@@ -6,6 +6,7 @@ from pathlib import Path
 import can
 import pytest
 
+import configs
 from controller.walk_run import WalkConfig
 from hil.bus.ports import BusConfig, open_ports
 from hil.config.experiment import Experiment, load_experiment
@@ -110,10 +111,10 @@ def test_qp_settings_in_an_experiment_file_are_validated_by_key_path(tmp_path: P
 
 
 def test_experiment_file_paths_are_relative_to_the_file(tmp_path: Path) -> None:
-    wiring = Path(__file__).parents[1] / "configs/robots/rabbit_wiring.yaml"
+    wiring = configs.path("robots/rabbit/wiring.yaml")
     (tmp_path / "robots").mkdir()
     (tmp_path / "robots" / "w.yaml").write_text(
-        wiring.read_text().replace("robot: rabbit.yaml", f"robot: {wiring.parent / 'rabbit.yaml'}")
+        wiring.read_text().replace("robot: robot.yaml", f"robot: {wiring.parent / 'robot.yaml'}")
     )
     path = tmp_path / "e.yaml"
     path.write_text("wiring: robots/w.yaml\nwalk: {speed_profile: [{time_s: 4, speed_m_s: 0.2}]}\n")

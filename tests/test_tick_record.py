@@ -3,15 +3,15 @@
 tick, whose values the telemetry publishes."""
 
 from dataclasses import fields
-from pathlib import Path
 
 import numpy as np
 
+import configs
 from controller.walk_run import WalkConfig, WalkLog, WalkTick
 from hil.config.wiring import load_wiring
 from hil.rig.direct import run_direct
 
-WIRING = load_wiring(Path(__file__).parents[1] / "configs" / "robots" / "rabbit_wiring.yaml")
+WIRING = load_wiring(configs.path("robots/rabbit/wiring.yaml"))
 
 
 def test_the_log_has_a_column_per_record_field_and_a_row_per_tick() -> None:

@@ -3,11 +3,12 @@ from pathlib import Path
 import numpy as np
 from click.testing import CliRunner
 
+import configs
 from hil.cli import cli
 from hil.config.wiring import load_wiring
 from motor_models.envelope import DirectionParams, EnvelopeParams
 
-WIRING_PATH = Path(__file__).parents[1] / "configs/robots/rabbit_wiring.yaml"
+WIRING_PATH = configs.path("robots/rabbit/wiring.yaml")
 
 
 def test_walk_command_summarizes_and_plots(tmp_path: Path) -> None:

@@ -1,11 +1,11 @@
 """The five-link walker walks in the direct loop (simulated time)."""
 
 import math
-from pathlib import Path
 
 import numpy as np
 import pytest
 
+import configs
 from controller.gait import GaitParams, GaitPlanner
 from controller.hlip import Hlip
 from controller.qp.backends import OsqpBackend, ProxqpBackend
@@ -17,7 +17,7 @@ from hil.rig.direct import run_direct
 from hil.rig.plant import Plant
 from hil.rig.scenario import standing_pose
 
-WIRING = load_wiring(Path(__file__).parents[1] / "configs/robots/rabbit_wiring.yaml")
+WIRING = load_wiring(configs.path("robots/rabbit/wiring.yaml"))
 
 
 def test_hlip_orbit_is_period_one() -> None:

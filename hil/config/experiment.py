@@ -1,6 +1,6 @@
 """An experiment file: what `hil run` runs. Every key is optional; unknown keys are errors.
 
-wiring: ../robots/rabbit_wiring.yaml   # relative to this file
+wiring: ../robots/rabbit/wiring.yaml   # relative to this file
 mode: lockstep                         # or realtime
 bus: {kind: udp_multicast}             # virtual | udp_multicast | socketcan, + channels
 sensor_bus: can0                       # where the IMU and contact nodes sit (default: first)
@@ -21,6 +21,7 @@ from typing import Literal
 
 from pydantic import BaseModel, ConfigDict, Field
 
+import configs
 from controller.walk_run import WalkConfig
 from hil.bus.ports import BusConfig
 from hil.bus.timing.faults import ALL_BUSES, Faults
@@ -32,7 +33,7 @@ from motor_models.errors import ConfigError
 from motor_models.protocols.sensors import SENSOR_FRAME_IDS
 from motor_models.spec import OdriveProtocol
 
-DEFAULT_WIRING = Path(__file__).parents[2] / "configs" / "robots" / "rabbit_wiring.yaml"
+DEFAULT_WIRING = configs.path("robots/rabbit/wiring.yaml")
 Mode = Literal["lockstep", "realtime"]
 
 
