@@ -17,9 +17,10 @@ import numpy as np
 
 from hil.bus.ports import BusPort
 from hil.calibration.dyno import DYNO_STATUS_ID, decode_status, set_speed_frame
+from hil.config.wiring import WiredJoint
 from hil.errors import HilError
+from hil.robot.motor_client import MitClient, MotorState
 from motor_models.frames import CanFrame
-from motor_models.protocols.mit import MitCodec, MitCommand, MitErrorCode, MitReply, MitSpecial
 from motor_models.spec import MitProtocol, MotorSpec
 
 REPLY_TIMEOUT_S = 0.2
@@ -96,16 +97,17 @@ def default_plan(
 
 
 class BenchClient:
-    """The tool's side: one MIT motor and the dyno on one bus. `pump` lets an emulated bench
-    in the same process handle the frames just sent (a no-op against hardware)."""
+    """The tool's side: one MIT motor (the robot side's `MitClient`, motor coordinates) and the
+    dyno on one bus. `pump` lets an emulated bench in the same process handle the frames just
+    sent (a no-op against hardware)."""
 
     def __init__(
         self, spec: MotorSpec, can_id: int, port: BusPort, pump: Callable[[], None] = lambda: None
     ) -> None:
         _require_mit(spec)
-        assert isinstance(spec.protocol, MitProtocol)
         self.spec, self.can_id, self.port, self.pump = spec, can_id, port, pump
-        self.codec = MitCodec(spec.protocol)
+        self.motor = MitClient(WiredJoint("bench", spec, port.name, can_id, 1, 0.0))
+        self.codec = self.motor.codec
         self.sent: list[CanFrame] = []
         self.commands = 0
 
@@ -114,37 +116,36 @@ class BenchClient:
         self.sent.append(frame)
         self.pump()
 
-    def _reply(self) -> MitReply:
+    def _reply(self) -> MotorState:
         while True:
             message = self.port.recv(REPLY_TIMEOUT_S)
             if message is None:
                 raise CalibrationAborted(
                     f"motor {self.can_id} stopped answering (no reply within {REPLY_TIMEOUT_S} s)"
                 )
-            if message.arbitration_id == 0 and len(message.data) and message.data[0] == self.can_id:
-                return self.codec.decode_reply(message.data)
+            if self.motor.accepts(message):
+                return self.motor.handle(message)
 
-    def command(self, torque_nm: float) -> MitReply:
+    def command(self, torque_nm: float) -> MotorState:
         self.commands += 1
-        self._send(
-            CanFrame(self.can_id, self.codec.encode_command(MitCommand(torque_nm=torque_nm)))
-        )
+        for frame in self.motor.torque_frames(torque_nm):
+            self._send(frame)
         reply = self._reply()
-        if reply.error_code not in (None, MitErrorCode.NONE):
-            assert reply.error_code is not None
-            raise CalibrationAborted(f"driver fault {reply.error_code.name.lower()}")
+        if reply.error is not None:
+            raise CalibrationAborted(f"driver fault {reply.error}")
         return reply
 
     def enter(self) -> None:
-        self._send(CanFrame(self.can_id, MitSpecial.ENTER_MOTOR_MODE.frame_data))
+        for frame in self.motor.enable_frames():
+            self._send(frame)
         self._reply()
 
     def safe_stop(self) -> None:
         """Zero torque, dyno to rest, exit motor mode; best effort (the driver may be gone)."""
         for frame in (
-            CanFrame(self.can_id, self.codec.encode_command(MitCommand())),
+            *self.motor.torque_frames(0.0),
             set_speed_frame(0.0),
-            CanFrame(self.can_id, MitSpecial.EXIT_MOTOR_MODE.frame_data),
+            *self.motor.disable_frames(),
         ):
             with contextlib.suppress(HilError):
                 self._send(frame)
