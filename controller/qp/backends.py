@@ -7,12 +7,13 @@
 - `osqp`: one OSQP workspace per controller, set up on the first solve with the problem's dense
   pattern (every entry stored, so the sparsity never changes); afterwards only values are
   updated (`update(Px=, Ax=, q=, l=, u=)`) and the previous solution warm-starts the next. The
-  cost is normalized (max |H_ii| = 1). Tolerances eps_abs = eps_rel = 1e-8, no polishing:
-  OSQP's default 1e-3 leaves ~2e-3 errors in x, too loose for torques, and OSQP 1.1 prints
-  "Polishing not needed" on every solve without active constraints, verbose or not. On the
-  walker's TSC-QP it matches DAQP to 2e-5 N·m; on CLF-QPs with a large relaxation penalty
-  ADMM is badly conditioned (about 1% of ticks hit the iteration limit, errors ~1e-3 N·m), which
-  is why it is not the default.
+  cost is normalized (median nonzero |H_ii| = 1), in the setup and in every update alike.
+  Tolerances eps_abs = eps_rel = 1e-8, no polishing: OSQP's default 1e-3 leaves ~2e-3 errors in
+  x, too loose for torques, and OSQP 1.1 prints "Polishing not needed" on every solve without
+  active constraints, verbose or not. On the walker's TSC-QP it matches DAQP to 2e-5 N·m; on
+  CLF-QPs with a large relaxation penalty ADMM is badly conditioned (errors up to ~1e-4 N·m on
+  the bench's recorded walk; ~0.2 N·m with the former scaling, by max |H_ii| and not in the
+  setup), which is why it is not the default.
 - `proxqp` (proxsuite, dense) and `qpoases` (the source's solver, via casadi): optional, from the
   `solvers` extra, for comparison.
 """
@@ -89,7 +90,7 @@ class OsqpBackend(QpBackend):
         diagonal = diagonal[diagonal > 0.0]
         if diagonal.size == 0:
             return problem.hessian, problem.gradient
-        scale = float(np.max(diagonal))
+        scale = float(np.median(diagonal))
         return problem.hessian / scale, problem.gradient / scale
 
     @staticmethod
@@ -106,11 +107,11 @@ class OsqpBackend(QpBackend):
             a_pattern = self._dense_csc(a.shape, upper=False)
             self._p_index = _csc_index(p_pattern)
             self._a_index = _csc_index(a_pattern)
-            p_pattern.data = self._values(problem.hessian, self._p_index)
+            p_pattern.data = self._values(hessian, self._p_index)
             a_pattern.data = self._values(a, self._a_index)
             self._solver = osqp.OSQP()
             self._solver.setup(
-                P=p_pattern, q=problem.gradient, A=a_pattern, l=lower, u=upper, **self.settings
+                P=p_pattern, q=gradient, A=a_pattern, l=lower, u=upper, **self.settings
             )
         else:
             assert self._p_index is not None and self._a_index is not None
