@@ -20,7 +20,7 @@ import numpy as np
 
 from bench.timing import fixed_work_us, machine_line
 from controller.gait import GaitParams
-from controller.qp import available_backends, make_backend
+from controller.qp import QpError, available_backends, make_backend
 from controller.robot_model import ModelTerms, RobotModel
 from controller.task import OutputQpController
 from controller.trajectories import Desired
@@ -111,8 +111,11 @@ def run(kind: str, backend: str, inputs: list[QpInput]) -> dict[str, np.ndarray]
             build_us.append(result.diagnostics.build_time_s * 1e6)
             solve_us.append(result.diagnostics.solve_time_s * 1e6)
             tick_us.append((end - start) * 1e6)
-            exact = reference.solve(result.problem).x[: robot.nu]
-            error.append(float(np.max(np.abs(result.torque_nm - exact))))
+            try:
+                exact = reference.solve(result.problem).x[: robot.nu]
+                error.append(float(np.max(np.abs(result.torque_nm - exact))))
+            except QpError:  # no exact solution to compare with (DAQP failed too)
+                error.append(float("nan"))
             failed.append(not result.diagnostics.success)
     finally:
         gc.enable()
@@ -150,7 +153,7 @@ def main() -> None:
                 f"{kind:<8}{backend:<9}{np.median(r['model']):>10.1f}{np.median(r['build']):>10.1f}"
                 f"{np.median(r['solve']):>10.1f}{np.percentile(r['solve'], 99):>10.1f}"
                 f"{np.median(r['tick']):>10.1f}{np.percentile(r['tick'], 99):>10.1f}"
-                f"{r['error'].max():>14.2e}{int(r['failed'].sum()):>8}"
+                f"{np.nanmax(r['error']):>14.2e}{int(r['failed'].sum()):>8}"
             )
     default = np.median(ticks[("TSC-QP", "daqp")])
     print(f"\nmachine floor: fixed numpy work, {N_TICKS} times, as long as the TSC-QP/DAQP tick's")

@@ -17,7 +17,7 @@ from numpy.typing import NDArray
 
 from controller.contact import ConstrainedDynamics, constrained_dynamics, friction_pyramid, grf_rows
 from controller.outputs import Output, stack
-from controller.qp import QpBackend, QpProblem, QpResult, make_backend
+from controller.qp import QpBackend, QpError, QpProblem, QpResult, make_backend
 from controller.qp.problem import INFINITY
 from controller.robot_model import ModelTerms, RobotModel
 from controller.trajectories import Desired
@@ -167,7 +167,14 @@ class OutputQpController:
         self._fill_grf(problem, task)
         problem.set_bounds("tau", task.tau_lower_nm, task.tau_upper_nm)
         build_time = time.perf_counter() - start
-        result = self.backend.solve(problem)
+        try:
+            result = self.backend.solve(problem)
+        except QpError as error:  # the fallback torque this tick; Diagnostics keep the status
+            if error.result is not None:
+                result = error.result
+            else:  # every backend here attaches its result; a foreign one may not
+                nan = np.full(problem.n_variables, np.nan)
+                result = QpResult(nan, str(error), False, 0, 0.0, self.backend.name)
         return self._finish(problem, task, result, build_time, V=clf_value)
 
     def _add_objective(self, problem: QpProblem, task: TaskTerms) -> float:

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from controller.qp import QpProblem, make_backend
+from controller.qp import QpError, QpProblem, available_backends, make_backend
 from controller.qp.backends import OsqpBackend
 
 RELAXATION_PENALTY = 1e6
@@ -52,3 +52,35 @@ def test_osqp_setup_and_update_solve_the_same_scaled_problem(seed: int) -> None:
     )
     np.testing.assert_allclose(second.x, first.x, atol=1e-7)
     np.testing.assert_allclose(second.x, exact.x, atol=1e-7)
+
+
+def infeasible() -> QpProblem:
+    """x0 + x1 ≥ 3 with both in [−1, 1]."""
+    problem = QpProblem.empty({"x": 2}, {"row": 1})
+    problem.add_cost("quad", "x", np.eye(2), np.zeros(2))
+    problem.set_rows("row", {"x": np.array([[1.0, 1.0]])}, lower=3.0)
+    problem.set_bounds("x", -1.0, 1.0)
+    return problem
+
+
+@pytest.mark.parametrize("name", ["daqp", "osqp", "proxqp", "qpoases"])
+def test_a_failed_solve_raises_qp_error_with_the_problem(name: str) -> None:
+    if name not in available_backends():
+        pytest.fail(f"{name} should be installed by the dev extra")
+    problem = infeasible()
+    backend = make_backend(name)
+    with pytest.raises(QpError, match=rf"{name}: QP did not solve") as caught:
+        backend.solve(problem)
+    error = caught.value
+    assert isinstance(error.problem, QpProblem)
+    np.testing.assert_array_equal(error.problem.constraint_matrix, problem.constraint_matrix)
+    np.testing.assert_array_equal(error.problem.bound_lower, problem.bound_lower)
+    assert error.problem.cost_terms == ["quad"]
+    assert error.result is not None and not error.result.success
+    assert error.result.backend == name and error.result.status in str(error)
+    problem.reset()  # the controller reuses its problem next tick; the error keeps this one
+    assert error.problem.cost_terms == ["quad"] and error.problem.hessian[0, 0] == 1.0
+    # the same backend still solves a feasible problem afterwards
+    problem.add_cost("quad", "x", np.eye(2), -0.5 * np.ones(2))
+    problem.set_rows("row", {"x": np.array([[1.0, 1.0]])}, lower=1.0)
+    np.testing.assert_allclose(backend.solve(problem).x, [0.5, 0.5], atol=1e-6)

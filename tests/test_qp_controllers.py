@@ -10,6 +10,7 @@ from controller.clf import ResClf
 from controller.clf_qp import ClfQp
 from controller.contact import constrained_dynamics, friction_pyramid, grf_rows
 from controller.outputs import ComHeight, FramePitch, JointAngles, RelativePosition
+from controller.qp import QpError, make_backend
 from controller.qp.backends import OsqpBackend, QpoasesBackend
 from controller.robot_description import load_robot_description
 from controller.robot_model import RobotModel
@@ -288,6 +289,43 @@ def test_infeasible_qp_falls_back_flags_and_recovers() -> None:
     recovered = controller.compute(near, {"joints": constant(target)}, [])
     assert recovered.diagnostics.success and not recovered.diagnostics.fallback
     assert controller.fallback.failed_ticks == 0
+
+
+@pytest.mark.parametrize("backend", ["daqp", "osqp"])
+def test_a_qp_error_gives_the_fallback_torque_and_the_backend_status(backend: str) -> None:
+    """The backend raises QpError on the infeasible tick; the controller takes the decayed
+    fallback torque and reports the failed solve's status, as before there was an error."""
+    robot, outputs = hung()
+    weak = EnvelopeParams(
+        positive=DirectionParams(peak_torque_nm=1.0, knee_speed_rad_s=4, no_load_speed_rad_s=10),
+        continuous_torque_nm=0.5,
+    )
+    controller = ClfQp(
+        robot,
+        [],
+        outputs,
+        TorqueEnvelope([weak] * 4),
+        epsilon=0.05,
+        relaxed=False,
+        backend=backend,
+    )
+    target = np.array([0.2, -0.3, -0.1, 0.4])
+    good = controller.compute(
+        robot.compute(target + 1e-4, np.zeros(4)), {"joints": constant(target)}, []
+    )
+    assert good.diagnostics.success and not good.diagnostics.fallback
+    bad = controller.compute(
+        robot.compute(target + 0.5, np.full(4, 2.0)), {"joints": constant(target)}, []
+    )
+    with pytest.raises(QpError) as caught:
+        make_backend(backend).solve(bad.problem)
+    assert caught.value.result is not None
+    assert bad.diagnostics.status == caught.value.result.status
+    assert not bad.diagnostics.success and bad.diagnostics.fallback
+    assert bad.diagnostics.backend == backend and np.isnan(bad.diagnostics.delta)
+    np.testing.assert_allclose(
+        bad.torque_nm, np.clip(good.torque_nm * 0.9, bad.task.tau_lower_nm, bad.task.tau_upper_nm)
+    )
 
 
 def test_missing_desired_trajectory_is_named() -> None:

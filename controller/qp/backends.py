@@ -18,6 +18,7 @@
   `solvers` extra, for comparison.
 """
 
+import copy
 import importlib.util
 import time
 from abc import ABC, abstractmethod
@@ -26,7 +27,7 @@ from typing import Any
 import numpy as np
 import scipy.sparse as sp
 
-from controller.qp.problem import FloatArray, QpProblem, QpResult
+from controller.qp.problem import FloatArray, QpError, QpProblem, QpResult
 from motor_models.errors import ConfigError
 
 OSQP_SETTINGS: dict[str, Any] = {
@@ -45,12 +46,20 @@ class QpBackend(ABC):
     name: str
 
     def solve(self, problem: QpProblem) -> QpResult:
+        """The solution, or `QpError` when the backend did not solve the problem (infeasible,
+        iteration limit, ...) or returned a non-finite x; the error carries a copy of the
+        problem as it was (a controller refills its problem every tick) and the result."""
         start = time.perf_counter()
         x, status, success, iterations = self._solve(problem)
         elapsed = time.perf_counter() - start
         if success and not np.all(np.isfinite(x)):
             success, status = False, f"{status} (non-finite solution)"
-        return QpResult(x, status, success, iterations, elapsed, self.name)
+        result = QpResult(x, status, success, iterations, elapsed, self.name)
+        if not success:
+            raise QpError(
+                f"{self.name}: QP did not solve ({status})", copy.deepcopy(problem), result
+            )
+        return result
 
     @abstractmethod
     def _solve(self, problem: QpProblem) -> tuple[FloatArray, str, bool, int]: ...
