@@ -7,7 +7,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from hil.session import HilResult
-from hil.walk_run import WalkConfig, WalkLog, mean_speed_m_s
+from hil.walk_run import WalkConfig, WalkLog, mean_speed_m_s, mean_speed_text
 
 
 def _percentiles_us(values_s: ArrayLike) -> str:
@@ -30,6 +30,14 @@ def hil_mean_speed_m_s(result: HilResult) -> float:
     if rig is None:
         return float("nan")
     return mean_speed_m_s(result.experiment.walk, rig.time_s, rig.com_x_m)
+
+
+def hil_mean_speed_text(result: HilResult) -> str:
+    """`hil_mean_speed_m_s` as printed (`mean_speed_text`: "n/a (...)" for a short run)."""
+    rig = result.rig
+    if rig is None:
+        return "n/a (no rig record)"
+    return mean_speed_text(result.experiment.walk, rig.time_s, rig.com_x_m)
 
 
 def _commanded(walk: WalkConfig) -> str:
@@ -62,7 +70,7 @@ def summary_rows(result: HilResult) -> list[tuple[str, str]]:
         ("controller", f"{walk.controller.upper()}-QP at {1 / walk.dt_s:.0f} Hz"),
         ("result", outcome(result)),
         ("distance", f"{distance_m(result):.2f} m (ground truth)"),
-        ("mean speed", f"{hil_mean_speed_m_s(result):.3f} m/s (commanded {_commanded(walk)})"),
+        ("mean speed", f"{hil_mean_speed_text(result)} (commanded {_commanded(walk)})"),
     ]
     controller, rig = result.controller, result.rig
     if controller is not None:
@@ -185,7 +193,7 @@ def comparison_rows(result: HilResult, direct: WalkLog) -> list[tuple[str, str]]
         ),
         (
             "mean speed",
-            f"HIL {hil_mean_speed_m_s(result):.3f}, direct {direct.mean_speed_m_s():.3f} m/s",
+            f"HIL {hil_mean_speed_text(result)}, direct {direct.mean_speed_text()}",
         ),
     ]
     if result.rig is not None and min(result.rig.com_x_m.size, direct.com_x_m.size) > 0:

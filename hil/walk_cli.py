@@ -32,7 +32,7 @@ def summary_lines(log: WalkLog) -> list[str]:
         f"controller        {log.config.controller.upper()}-QP",
         f"result            {result}",
         f"distance          {log.com_x_m[-1] - log.com_x_m[0]:.2f} m",
-        f"mean speed        {log.mean_speed_m_s():.3f} m/s (commanded {log.config.speed_m_s})",
+        f"mean speed        {log.mean_speed_text()} (commanded {log.config.speed_m_s})",
         f"steps             {len(log.events)}",
         *(f"RMS {name:<13} {value:.4f}" for name, value in rms.items()),
         f"envelope binds    {100 * log.envelope_binding_fraction():.1f}% of ticks",

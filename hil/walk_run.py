@@ -63,17 +63,40 @@ class WalkConfig(BaseModel):
         return speed
 
 
+def _speed_ramp_s(config: WalkConfig) -> float:
+    return abs(config.speed_m_s) / config.gait.acceleration_m_s2
+
+
+def mean_speed_start_s(config: WalkConfig, settle_s: float = 2.0) -> float:
+    """When `mean_speed_m_s` starts averaging: after the hold, the ramp up to the commanded
+    speed and `settle_s` more."""
+    return config.hold_s + _speed_ramp_s(config) + settle_s
+
+
 def mean_speed_m_s(
     config: WalkConfig, time_s: FloatArray, com_x_m: FloatArray, settle_s: float = 2.0
 ) -> float:
     """Average forward COM speed after the commanded speed has ramped up and `settle_s` more
-    (NaN when the run is shorter)."""
-    ramp = abs(config.speed_m_s) / config.gait.acceleration_m_s2
-    mask = time_s >= config.hold_s + ramp + settle_s
+    (NaN when the run is shorter; `mean_speed_text` says so)."""
+    mask = time_s >= mean_speed_start_s(config, settle_s)
     if mask.sum() < 2:
         return float("nan")
     t, x = time_s[mask], com_x_m[mask]
     return float((x[-1] - x[0]) / (t[-1] - t[0]))
+
+
+def mean_speed_text(
+    config: WalkConfig, time_s: FloatArray, com_x_m: FloatArray, settle_s: float = 2.0
+) -> str:
+    """`mean_speed_m_s` as the summaries print it: "0.497 m/s", or, for a run too short to
+    average over, "n/a (...)" with the time it would have needed."""
+    speed = mean_speed_m_s(config, time_s, com_x_m, settle_s)
+    if np.isfinite(speed):
+        return f"{speed:.3f} m/s"
+    return (
+        f"n/a (run shorter than the {config.hold_s:g} s hold + {_speed_ramp_s(config):g} s "
+        f"speed ramp + {settle_s:g} s settling: {mean_speed_start_s(config, settle_s):g} s needed)"
+    )
 
 
 @dataclass
@@ -108,6 +131,9 @@ class WalkLog:
 
     def mean_speed_m_s(self, settle_s: float = 2.0) -> float:
         return mean_speed_m_s(self.config, self.time_s, self.com_x_m, settle_s)
+
+    def mean_speed_text(self, settle_s: float = 2.0) -> str:
+        return mean_speed_text(self.config, self.time_s, self.com_x_m, settle_s)
 
     def tracking_rms(self) -> dict[str, float]:
         error = (self.outputs - self.desired)[self.walking]

@@ -26,6 +26,11 @@ def test_run_walks_and_prints_the_summary(tmp_path: Path) -> None:
         "distance",
     ):
         assert row in result.output, row
+    assert "nan" not in result.output  # 2 s is too short to average the speed over
+    assert (
+        "n/a (run shorter than the 0.3 s hold + 1 s speed ramp + 2 s settling: 3.3 s needed) "
+        "(commanded 0.5)"
+    ) in result.output
     frames = list(can.LogReader(str(log)))
     assert len(frames) == 11 * 2000 + 8  # per tick 4 commands + 4 replies + 3 sensor frames
     assert {f.channel for f in frames} == {"can0", "can1"}

@@ -4,6 +4,7 @@ import numpy as np
 from click.testing import CliRunner
 
 from hil.cli import cli
+from hil.walk_run import WalkConfig, mean_speed_m_s, mean_speed_text
 from hil.walk_setup import joint_envelope
 from hil.wiring import load_wiring
 from motor_models.envelope import DirectionParams, EnvelopeParams
@@ -16,6 +17,11 @@ def test_walk_command_summarizes_and_plots(tmp_path: Path) -> None:
     assert result.exit_code == 0, result.output
     assert "result            walked" in result.output
     assert "controller        TSC-QP" in result.output
+    assert "nan" not in result.output
+    assert (
+        "mean speed        n/a (run shorter than the 0.3 s hold + 1 s speed ramp + 2 s "
+        "settling: 3.3 s needed) (commanded 0.5)"
+    ) in result.output
     for name in ("outputs", "torques", "phase_portrait", "steps"):
         assert (tmp_path / f"{name}.png").read_bytes()[:4] == b"\x89PNG"
 
@@ -40,3 +46,22 @@ def test_joint_envelope_swaps_directions_for_reversed_joints() -> None:
     lower, upper = joint_envelope(rewired).bounds([0.0, 0.0])
     np.testing.assert_allclose(upper, [10.0, 20.0])  # the motor's negative side is the joint's +
     np.testing.assert_allclose(lower, [-20.0, -10.0])
+
+
+def test_mean_speed_text_gives_the_speed_or_the_time_a_run_needs() -> None:
+    config = WalkConfig(speed_m_s=0.8, hold_s=0.5)  # ramp 0.8 / 0.5 m/s² = 1.6 s
+    time_s = np.arange(0.0, 10.0, 1e-3)
+    com_x_m = 0.75 * time_s
+    assert mean_speed_text(config, time_s, com_x_m) == "0.750 m/s"
+    short = time_s < 4.05
+    assert np.isnan(mean_speed_m_s(config, time_s[short], com_x_m[short]))
+    assert mean_speed_text(config, time_s[short], com_x_m[short]) == (
+        "n/a (run shorter than the 0.5 s hold + 1.6 s speed ramp + 2 s settling: 4.1 s needed)"
+    )
+    just_enough = time_s <= 4.102
+    assert mean_speed_text(config, time_s[just_enough], com_x_m[just_enough]) == "0.750 m/s"
+    shorter = time_s < 3.0
+    assert mean_speed_text(config, time_s[shorter], com_x_m[shorter], settle_s=1.0).endswith(
+        "+ 1 s settling: 3.1 s needed)"
+    )
+    assert mean_speed_text(config, time_s[short], com_x_m[short], settle_s=1.0) == "0.750 m/s"
