@@ -3,11 +3,13 @@ python-can interface plugin. (The lengths are checked against can-utils' canbusl
 SocketCAN suite, tests/socketcan/test_frame_lengths.py.)"""
 
 import itertools
+import pickle
 import subprocess
 import sys
 import time
 
 import can
+import numpy as np
 import pytest
 from hypothesis import given
 from hypothesis import strategies as st
@@ -15,6 +17,7 @@ from hypothesis import strategies as st
 from hil.bus import free_udp_port
 from hil.can_timing.clock import SimClock
 from hil.can_timing.frame_bits import frame_bits, stuff_count
+from hil.can_timing.load import WINDOW_S
 from hil.can_timing.timed_bus import TimedBus
 
 
@@ -264,3 +267,66 @@ def test_a_node_leaving_mid_frame_lets_its_frame_finish() -> None:
         assert heard[0].timestamp == pytest.approx(frame_bits(_msg(1, bytes(8))).total_bits / 5e5)
     finally:
         b.shutdown()
+
+
+def _busy_second(channel: str, every_ms: int) -> tuple[can.BusABC, list[tuple[float, int, float]]]:
+    """1 s of simulated time at 1 Mbit/s, a burst of 7 frames queued every `every_ms` ms; node
+    a's bus (still open) and, per frame b heard, (queued at, bits, received at)."""
+    clock = SimClock()
+    a, b = _pair(f"{channel}-{every_ms}", clock, bitrate=1_000_000)
+    queued: dict[bytes, tuple[float, int]] = {}
+    heard = []
+    try:
+        for tick in range(0, 1001, every_ms):
+            now = tick * 1e-3
+            clock.set(now)
+            for k in range(7):
+                message = _msg(k + 1, tick.to_bytes(2, "little") + bytes([k] * (k % 7)))
+                queued[bytes(message.data)] = (now, frame_bits(message).total_bits)
+                a.send(message)
+            heard += _drain(b)
+        clock.set(1.1)
+        heard += _drain(b)
+    finally:
+        b.shutdown()
+    rows = [(*queued[bytes(m.data)], m.timestamp) for m in heard]
+    assert len(rows) == len(queued)  # no faults: every frame heard
+    return a, rows
+
+
+def test_bus_stats_stay_bounded_and_match_the_exact_figures() -> None:
+    """Seven times the frames over the same second (a burst every ms, not every 7 ms) must not
+    take more memory: the stats keep per-window bits and a latency histogram, not a record per
+    frame. The figures they give match those computed from every frame, to their bin
+    resolution."""
+    runs, sizes = {}, {}
+    for every_ms in (7, 1):
+        a, rows = _busy_second("bounded", every_ms)
+        try:
+            load = a.load()  # type: ignore[attr-defined]
+            stats = a.stats  # type: ignore[attr-defined]
+            sizes[len(rows)] = len(pickle.dumps(stats)) + len(pickle.dumps(load))
+        finally:
+            a.shutdown()
+        runs[every_ms] = (load, rows)
+    few, many = sorted(sizes)
+    assert many == 7 * few == 7007
+    assert sizes[many] < 1.05 * sizes[few], f"pickled stats + load, bytes per frames: {sizes}"
+    for load, rows in runs.values():
+        queued_s, bits, received_s = (np.array(column) for column in zip(*rows, strict=True))
+        latency = received_s - queued_s
+        assert load.frames == len(rows) and load.bits == bits.sum()
+        for got, q in ((load.latency_p50_s, 50), (load.latency_p99_s, 99)):
+            assert got == pytest.approx(np.percentile(latency, q), rel=2e-3, abs=1e-7), q
+        assert load.latency_max_s == pytest.approx(latency.max(), rel=1e-12)
+        trace = load.trace
+        edges = np.arange(trace.window_start_s.size + 1) * WINDOW_S
+        exact, _ = np.histogram(received_s, bins=edges, weights=bits)
+        assert trace.window_start_s.size == int(np.ceil(received_s.max() / WINDOW_S))
+        np.testing.assert_allclose(trace.window_start_s, edges[:-1], atol=1e-12)
+        np.testing.assert_allclose(trace.load * 1_000_000 * WINDOW_S, exact)
+        assert trace.latency_counts.sum() == len(rows)
+        centres = np.sqrt(trace.latency_edges_s[:-1] * trace.latency_edges_s[1:])
+        assert np.average(centres, weights=trace.latency_counts) == pytest.approx(
+            latency.mean(), rel=1e-3
+        )

@@ -4,20 +4,23 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from hil.can_timing.medium import BusStats
+from hil.can_timing.medium import WINDOW_S, BusStats
 
-WINDOW_S = 0.01
-"""The window of the load-over-time trace."""
+__all__ = ["WINDOW_S", "BusLoad", "BusTrace", "bus_load"]
 
 
 @dataclass(frozen=True)
 class BusTrace:
-    """The load over time, per `WINDOW_S` window, and each delivered frame's latency."""
+    """The load over time, per `WINDOW_S` window, and the delivered frames' latencies as a
+    histogram (`LatencyHistogram`'s 0.2 % bins, lowest to highest occupied)."""
 
     window_start_s: np.ndarray
     load: np.ndarray
     """Bits ended in the window / (bitrate · window)."""
-    latency_s: np.ndarray
+    latency_edges_s: np.ndarray
+    """(n + 1,) bin edges."""
+    latency_counts: np.ndarray
+    """(n,) frames per bin."""
 
 
 @dataclass(frozen=True)
@@ -51,7 +54,7 @@ class BusLoad:
 
 def bus_load(stats: BusStats, bitrate: int, pending: int) -> BusLoad:
     elapsed = stats.last_s - stats.first_s if stats.first_s is not None else 0.0
-    latency = np.asarray(stats.latency_s) if stats.latency_s else np.zeros(1)
+    latency = stats.latency
     scale = bitrate * elapsed if elapsed > 0 else float("inf")
     return BusLoad(
         bitrate=bitrate,
@@ -60,9 +63,9 @@ def bus_load(stats: BusStats, bitrate: int, pending: int) -> BusLoad:
         elapsed_s=elapsed,
         load=min(1.0, stats.busy_s * bitrate / scale),
         offered=stats.queued_bits / scale,
-        latency_p50_s=float(np.median(latency)),
-        latency_p99_s=float(np.percentile(latency, 99)),
-        latency_max_s=float(latency.max()),
+        latency_p50_s=latency.percentile_s(50),
+        latency_p99_s=latency.percentile_s(99),
+        latency_max_s=latency.max_s if latency.count else 0.0,
         max_queue=stats.max_queue,
         dropped=stats.dropped,
         error_frames=stats.error_frames,
@@ -75,10 +78,9 @@ def bus_load(stats: BusStats, bitrate: int, pending: int) -> BusLoad:
 
 
 def _trace(stats: BusStats, bitrate: int) -> BusTrace:
-    ends = np.asarray(stats.end_s)
-    if ends.size == 0:
-        return BusTrace(np.zeros(0), np.zeros(0), np.asarray(stats.latency_s))
-    first = stats.first_s if stats.first_s is not None else float(ends.min())
-    edges = np.arange(first, float(ends.max()) + WINDOW_S, WINDOW_S)
-    bits, _ = np.histogram(ends, bins=edges, weights=np.asarray(stats.frame_bits, dtype=float))
-    return BusTrace(edges[:-1], bits / (bitrate * WINDOW_S), np.asarray(stats.latency_s))
+    bits = stats.window_bits.bits
+    first = stats.first_s if stats.first_s is not None else 0.0
+    edges, counts = stats.latency.bins()
+    return BusTrace(
+        first + WINDOW_S * np.arange(bits.size), bits / (bitrate * WINDOW_S), edges, counts
+    )

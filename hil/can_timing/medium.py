@@ -9,7 +9,9 @@ before a call are arbitrated together, which is how frames queued in the same in
 Not thread-safe by itself: `TimedBus` holds `lock` around every call.
 """
 
+import math
 import threading
+from array import array
 from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -62,9 +64,108 @@ class Queued:
         return (base, int(m.is_extended_id), extension, int(m.is_remote_frame))
 
 
+WINDOW_S = 0.01
+"""The load-over-time window: `BusStats` sums the bits of the frames ending in each."""
+LATENCY_FLOOR_S = 1e-6
+LATENCY_BIN_RATIO = 1.002
+"""Latency histogram bins: bin i holds [floor · ratio^i, floor · ratio^(i+1)), each 0.2 %
+wider than the one below (a percentile read off it is within 0.1 % of the exact one: 0.2 µs
+at 200 µs), 347 bins a factor of 2."""
+_LOG_RATIO = math.log(LATENCY_BIN_RATIO)
+_LATENCY_CHUNK = 256
+"""Bins the histogram grows by, at least, when a latency falls outside its range."""
+
+
+class WindowBits:
+    """Bits per `WINDOW_S` window from an origin (window k: [origin + k·W, origin + (k+1)·W)),
+    in a compact array (`array('q')`, 8 bytes a window: 2.9 MB an hour) grown as time goes on:
+    its size follows the duration, not the number of frames."""
+
+    def __init__(self) -> None:
+        self._bits = array("q")
+
+    def add(self, offset_s: float, bits: int) -> None:
+        """A frame's bits, ending `offset_s` after the origin (before it: the first window)."""
+        index = int(offset_s // WINDOW_S) if offset_s > 0.0 else 0
+        if index >= len(self._bits):
+            self._bits.frombytes(bytes(8 * (index + 1 - len(self._bits))))  # zeros
+        self._bits[index] += bits
+
+    @property
+    def size(self) -> int:
+        return len(self._bits)
+
+    @property
+    def bits(self) -> np.ndarray:
+        """Bits per window, up to the last window with a frame (a copy)."""
+        return np.array(self._bits, dtype=np.int64)
+
+
+class LatencyHistogram:
+    """Latencies counted in geometric bins (`LATENCY_BIN_RATIO`), kept from the lowest bin seen
+    to the highest: its size follows the latencies' range (8 bytes a bin, ~2.8 kB a factor of
+    2), not the number of frames. Count, minimum and maximum are exact."""
+
+    def __init__(self) -> None:
+        self.count = 0
+        self.min_s = math.inf
+        self.max_s = -math.inf
+        self._low = 0
+        """Bin index of `_counts[0]`."""
+        self._counts = array("q")
+
+    def add(self, latency_s: float) -> None:
+        index = int(math.log(max(latency_s, LATENCY_FLOOR_S) / LATENCY_FLOOR_S) // _LOG_RATIO)
+        at = index - self._low
+        counts = self._counts
+        if self.count == 0:
+            self._low, at = index - _LATENCY_CHUNK // 2, _LATENCY_CHUNK // 2
+            counts.frombytes(bytes(8 * _LATENCY_CHUNK))
+        elif at < 0:  # grown by a chunk at least, so that a slow drift is not a copy a frame
+            extra = max(-at, _LATENCY_CHUNK)
+            self._counts = counts = array("q", bytes(8 * extra)) + counts
+            self._low -= extra
+            at += extra
+        elif at >= len(counts):
+            counts.frombytes(bytes(8 * max(at + 1 - len(counts), _LATENCY_CHUNK)))
+        counts[at] += 1
+        self.count += 1
+        if latency_s < self.min_s:
+            self.min_s = latency_s
+        if latency_s > self.max_s:
+            self.max_s = latency_s
+
+    def bins(self) -> tuple[np.ndarray, np.ndarray]:
+        """(edges (n + 1,), counts (n,)) from the lowest occupied bin to the highest."""
+        if self.count == 0:
+            return np.zeros(0), np.zeros(0, dtype=np.int64)
+        counts = np.array(self._counts, dtype=np.int64)
+        occupied = np.flatnonzero(counts)
+        first, last = int(occupied[0]), int(occupied[-1])
+        index = np.arange(self._low + first, self._low + last + 2)
+        edges = LATENCY_FLOOR_S * LATENCY_BIN_RATIO ** index.astype(np.float64)
+        return edges, counts[first : last + 1]
+
+    def percentile_s(self, q: float) -> float:
+        """As `np.percentile(latencies, q)` (linear between the order statistics), each order
+        statistic read as its bin's geometric centre; inside [min, max]. 0 with no latency."""
+        if self.count == 0:
+            return 0.0
+        edges, counts = self.bins()
+        centres = np.sqrt(edges[:-1] * edges[1:])
+        cumulative = np.cumsum(counts)
+        rank = q / 100.0 * (self.count - 1)
+        below = math.floor(rank)
+        ranks = np.array([below, min(below + 1, self.count - 1)])
+        lo, hi = centres[np.searchsorted(cumulative, ranks, side="right")]
+        value = float(lo + (rank - below) * (hi - lo))
+        return min(max(value, self.min_s), self.max_s)
+
+
 @dataclass
 class BusStats:
-    """What the bus carried, for the run summary."""
+    """What the bus carried, for the run summary: counters, bits per `WINDOW_S` window and a
+    latency histogram, all of a size that does not grow with the number of frames."""
 
     frames: int = 0
     """Frames transmitted to the end (heard or dropped)."""
@@ -85,12 +186,11 @@ class BusStats:
     receives on the wrapped bus that failed; `last_transport_error` says why."""
     last_transport_error: str = ""
     max_queue: int = 0
-    latency_s: list[float] = field(default_factory=list)
+    latency: LatencyHistogram = field(default_factory=LatencyHistogram)
     """Per delivered frame of this process's nodes: queued → last bit received."""
-    end_s: list[float] = field(default_factory=list)
-    """Per frame carried to its end (heard or dropped, any process's): its last bit's time."""
-    frame_bits: list[int] = field(default_factory=list)
-    """Per frame carried to its end: its length (aligned with `end_s`)."""
+    window_bits: WindowBits = field(default_factory=WindowBits)
+    """Per frame carried to its end (heard or dropped, any process's): its bits, in the window
+    of its last bit's time, from `first_s`."""
     first_s: float | None = None
     last_s: float = 0.0
 
@@ -255,7 +355,7 @@ class Medium:
         if self._hit(self.faults.drop_rate) or self._hit(frame.sender.faults.drop_rate):
             stats.dropped += 1
             return
-        stats.latency_s.append(end_s - frame.queued_s)
+        stats.latency.add(end_s - frame.queued_s)
         self._deliver(frame.message, frame.sender, end_s)
         if self.forward is not None:
             self.forward(frame.message)
@@ -266,13 +366,12 @@ class Medium:
         stats = self.stats
         stats.frames += 1
         stats.bits += bits.total_bits
-        stats.end_s.append(end_s)
-        stats.frame_bits.append(bits.total_bits)
+        if stats.first_s is None:
+            stats.first_s = end_s
+        stats.window_bits.add(end_s - stats.first_s, bits.total_bits)
         if busy:
             stats.busy_s += self.duration_s(bits)
         stats.last_s = max(stats.last_s, end_s)
-        if stats.first_s is None:
-            stats.first_s = end_s
 
     def _deliver(self, message: can.Message, sender: Endpoint | None, end_s: float) -> None:
         for endpoint in self.endpoints:

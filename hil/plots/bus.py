@@ -55,10 +55,11 @@ def plot_buses(
         ax_load.set_ylabel("load per 10 ms (%)")
         ax_load.set_ylim(0, max(110.0, 105 * float(trace.load.max(initial=0.0))))
         ax_load.legend(loc="lower right", fontsize=8)
-        latency_us = 1e6 * trace.latency_s
-        if latency_us.size:
-            ax_latency.hist(latency_us, bins=60, color="tab:blue")
-            ax_latency.axvline(np.percentile(latency_us, 99), color="tab:red", lw=0.8)
+        edges_us = 1e6 * trace.latency_edges_s
+        if trace.latency_counts.size:  # the 0.2 % bins regrouped into 60 for the eye
+            centres_us = np.sqrt(edges_us[:-1] * edges_us[1:])
+            ax_latency.hist(centres_us, bins=60, weights=trace.latency_counts, color="tab:blue")
+            ax_latency.axvline(load.latency_p99_s * 1e6, color="tab:red", lw=0.8)
             ax_latency.set_yscale("log")
         ax_latency.set_title(
             f"queued → received: p50 {load.latency_p50_s * 1e6:.0f}, "
