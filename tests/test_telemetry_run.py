@@ -16,6 +16,8 @@ from pathlib import Path
 import numpy as np
 from mcap.reader import make_reader
 
+from hil.bus import BusConfig, BusTiming
+from hil.can_timing.faults import Faults
 from hil.experiment import Experiment
 from hil.session import HilSession
 from hil.telemetry.config import TelemetryConfig, open_session
@@ -90,8 +92,40 @@ def test_recorder_receives_every_message_of_a_lockstep_run(tmp_path: Path) -> No
     assert sequences == list(range(10_000))
     recording = read_recording(path)
     assert json.loads(recording.metadata["run_info"]["controller"])["mode"] == "lockstep"
-    events = [m["kind"] for m in recording.messages["hil/rabbit/events/log"]]
-    assert "release" in events and events.count("touchdown") >= 15
+    rig_events = [m["kind"] for m in recording.messages["hil/rabbit/events/log/rig"]]
+    events = [m["kind"] for m in recording.messages["hil/rabbit/events/log/controller"]]
+    assert "release" in rig_events and events.count("touchdown") >= 15
+
+
+def test_each_nodes_events_have_their_own_key_and_sequence(tmp_path: Path) -> None:
+    """Both nodes publish events (the rig the release, the controller its touchdowns; a driver
+    reset on a timed bus besides): each node's on its own key, numbered from 0, so that the
+    recording's accounts show no gap where nothing was lost."""
+    path = tmp_path / "events.mcap"
+    experiment = _experiment(1.5).model_copy(
+        update={
+            "bus": BusConfig(timing=BusTiming(bitrate=1_000_000)),
+            "faults": Faults.model_validate(
+                {"drivers": [{"joint": "left_knee", "reset_at_s": 0.5}]}
+            ),
+        }
+    )
+    result = HilSession(experiment, record=path).run()
+    assert result.ok, result.errors
+    assert result.recording is not None and result.recording.lost == 0
+    recording = read_recording(path)
+    accounts = {
+        key: json.loads(text) for key, text in recording.metadata["telemetry_accounts"].items()
+    }
+    events = {key: account for key, account in accounts.items() if "/events/" in key}
+    for key, account in events.items():
+        assert account["gaps"] == 0 and account["lost"] == 0, (key, account)
+        sequences = [m["sequence"] for m in recording.messages[key]]
+        assert sequences == list(range(account["count"])), key
+    assert set(events) == {"hil/rabbit/events/log/controller", "hil/rabbit/events/log/rig"}
+    kinds = {key: [m["kind"] for m in recording.messages[key]] for key in events}
+    assert kinds["hil/rabbit/events/log/rig"][0] == "release"
+    assert kinds["hil/rabbit/events/log/controller"].count("touchdown") >= 2
 
 
 def test_killing_a_subscriber_mid_run_changes_nothing() -> None:
@@ -178,7 +212,7 @@ def test_echo_stats_and_live_view_follow_a_run() -> None:
     assert all("/joints/" not in line for line in out["echo"].splitlines())
     stats_rows = {line.split()[0]: line.split() for line in out["stats"].splitlines()[1:]}
     assert int(stats_rows["hil/rabbit/joints/command"][1]) > 1000
-    assert "forwarded" in out["live"] and " on 7 channels" in out["live"]
+    assert "forwarded" in out["live"] and " on 8 channels" in out["live"]  # events: 2 keys
 
 
 def test_a_subscriber_started_before_the_node_listens_joins_at_once() -> None:

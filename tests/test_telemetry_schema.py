@@ -75,12 +75,14 @@ def test_bad_payloads_are_named() -> None:
 
 
 def test_the_written_schema_lists_every_field() -> None:
-    """docs/telemetry.md is the schema a non-Python client reads: it must match the code."""
+    """docs/telemetry.md is the schema a non-Python client reads: it must match the code (keys,
+    descriptions, fields)."""
     from pathlib import Path
 
     text = (Path(__file__).parents[1] / "docs" / "telemetry.md").read_text()
     for message_type in MESSAGE_TYPES.values():
-        heading = f"### {message_type.type_id}: `<prefix>/<robot>/{message_type.name}`"
+        key = message_type.key("<prefix>", "<robot>", "<role>")
+        heading = f"### {message_type.type_id}: `{key}` — {message_type.doc}"
         assert heading in text, heading
         section = text.split(heading, 1)[1].split("###", 1)[0]
         for f in message_type.fields:

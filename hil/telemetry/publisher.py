@@ -1,5 +1,6 @@
-"""A node's telemetry publisher: one Zenoh publisher per key, a sequence number per key, a
-liveliness token announcing the node, and a queryable answering with the run's metadata.
+"""A node's telemetry publisher: one Zenoh publisher per key, a sequence number per key (each
+key has this one publisher: events go out on `events/log/<role>`), a liveliness token
+announcing the node, and a queryable answering with the run's metadata.
 
 `put()` never waits on a subscriber in real time (congestion control DROP, express); in
 lock-step it blocks instead (BLOCK), so that a recorder loses nothing. Publishers are warmed
@@ -46,7 +47,7 @@ class TelemetryPublisher:
         self._sequence: dict[str, int] = {}
         self._types = {t.name: t for t in message_types}
         for message_type in message_types:
-            key = message_type.key(config.prefix, robot)
+            key = message_type.key(config.prefix, robot, role)
             self._publishers[message_type.name] = self.session.declare_publisher(
                 key,
                 congestion_control=congestion,

@@ -11,7 +11,9 @@ sample, decodable from this table by a client in any language (`docs/telemetry.m
 
 `sequence` counts the messages of one key from 0 (a receiver sees a gap as a jump);
 `time_ns` is the publisher's wall clock (Unix ns) at publishing, for latency; `sim_time_s` is
-the run's clock. Keys: `<prefix>/<robot>/<subsystem>/<signal>`.
+the run's clock. Keys: `<prefix>/<robot>/<subsystem>/<signal>`; a type that both nodes publish
+(events) gets the node's role appended, `<prefix>/<robot>/events/log/<role>`, so that each key
+has one publisher and one sequence.
 """
 
 import math
@@ -60,13 +62,17 @@ class MessageType:
     signal: str
     fields: tuple[Field, ...]
     doc: str
+    per_node: bool = False
+    """Published by both nodes: one key per node (its role appended), each its own sequence."""
 
     @property
     def name(self) -> str:
         return f"{self.subsystem}/{self.signal}"
 
-    def key(self, prefix: str, robot: str) -> str:
-        return f"{prefix}/{robot}/{self.subsystem}/{self.signal}"
+    def key(self, prefix: str, robot: str, role: str) -> str:
+        """The key the node `role` publishes this type on."""
+        key = f"{prefix}/{robot}/{self.subsystem}/{self.signal}"
+        return f"{key}/{role}" if self.per_node else key
 
 
 F = Field
@@ -157,7 +163,8 @@ EVENTS = MessageType(
         F("kind", "str", "", "release | touchdown | fall | fault | qp_fallback | timeout"),
         F("detail", "str", "", "human-readable detail"),
     ),
-    "rig and controller: discrete events, as they happen",
+    "rig and controller: discrete events, as they happen (one key per node)",
+    per_node=True,
 )
 MESSAGE_TYPES = {
     t.type_id: t for t in (JOINTS, CONTROLLER, GAIT, DRIVERS, GROUND_TRUTH, BUSES, EVENTS)
