@@ -5,19 +5,20 @@
   walker CLF-QP/TSC-QP against OSQP's 50-270 µs (`bench/bench_controllers.py`). Cold-started each
   tick; at 5 variables a warm start has nothing left to save.
 - `osqp`: one OSQP workspace per controller, set up on the first solve with the problem's dense
-  pattern (every entry stored, so the sparsity never changes); afterwards only values are
-  updated (`update(Px=, Ax=, q=, l=, u=)`) and the previous solution warm-starts the next. The
-  cost is normalized (max |H_ii| = 1). Tolerances eps_abs = eps_rel = 1e-8 (`OsqpSettings`'s
-  defaults), no polishing:
-  OSQP's default 1e-3 leaves ~2e-3 errors in x, too loose for torques, and OSQP 1.1 prints
-  "Polishing not needed" on every solve without active constraints, verbose or not. On the
-  walker's TSC-QP it matches DAQP to 2e-5 N·m; on CLF-QPs with a large relaxation penalty
-  ADMM is badly conditioned (about 1% of ticks hit the iteration limit, errors ~1e-3 N·m), which
-  is why it is not the default.
+  pattern (every entry stored, so the sparsity never changes); afterwards only values are updated
+  (`update(Px=, Ax=, q=, l=, u=)`) and the previous solution warm-starts the next. The cost is
+  normalized (median nonzero |H_ii| = 1), in the setup and in every update alike. Tolerances eps_abs
+  = eps_rel = 1e-8 (`OsqpSettings`' defaults), no polishing: OSQP's default 1e-3 leaves ~2e-3 errors
+  in x, too loose for torques, and OSQP 1.1 prints "Polishing not needed" on every solve without
+  active constraints, verbose or not. On the walker's TSC-QP it matches DAQP to 2e-5 N·m; on CLF-QPs
+  with a large relaxation penalty ADMM is badly conditioned (errors up to ~1e-4 N·m on the bench's
+  recorded walk; ~0.2 N·m with the former scaling, by max |H_ii| and not in the setup), which is why
+  it is not the default.
 - `proxqp` (proxsuite, dense) and `qpoases` (the source's solver, via casadi): optional, from the
   `solvers` extra, for comparison.
 """
 
+import copy
 import importlib.util
 import time
 from abc import ABC, abstractmethod
@@ -26,7 +27,7 @@ from typing import Any
 import numpy as np
 import scipy.sparse as sp
 
-from controller.qp.problem import FloatArray, QpProblem, QpResult
+from controller.qp.problem import FloatArray, QpError, QpProblem, QpResult
 from controller.settings import OsqpSettings, ProxqpSettings
 from motor_models.errors import ConfigError
 
@@ -40,12 +41,20 @@ class QpBackend(ABC):
     name: str
 
     def solve(self, problem: QpProblem) -> QpResult:
+        """The solution, or `QpError` when the backend did not solve the problem (infeasible,
+        iteration limit, ...) or returned a non-finite x; the error carries a copy of the
+        problem as it was (a controller refills its problem every tick) and the result."""
         start = time.perf_counter()
         x, status, success, iterations = self._solve(problem)
         elapsed = time.perf_counter() - start
         if success and not np.all(np.isfinite(x)):
             success, status = False, f"{status} (non-finite solution)"
-        return QpResult(x, status, success, iterations, elapsed, self.name)
+        result = QpResult(x, status, success, iterations, elapsed, self.name)
+        if not success:
+            raise QpError(
+                f"{self.name}: QP did not solve ({status})", copy.deepcopy(problem), result
+            )
+        return result
 
     @abstractmethod
     def _solve(self, problem: QpProblem) -> tuple[FloatArray, str, bool, int]: ...
@@ -86,7 +95,7 @@ class OsqpBackend(QpBackend):
         diagonal = diagonal[diagonal > 0.0]
         if diagonal.size == 0:
             return problem.hessian, problem.gradient
-        scale = float(np.max(diagonal))
+        scale = float(np.median(diagonal))
         return problem.hessian / scale, problem.gradient / scale
 
     @staticmethod
@@ -103,11 +112,11 @@ class OsqpBackend(QpBackend):
             a_pattern = self._dense_csc(a.shape, upper=False)
             self._p_index = _csc_index(p_pattern)
             self._a_index = _csc_index(a_pattern)
-            p_pattern.data = self._values(problem.hessian, self._p_index)
+            p_pattern.data = self._values(hessian, self._p_index)
             a_pattern.data = self._values(a, self._a_index)
             self._solver = osqp.OSQP()
             self._solver.setup(
-                P=p_pattern, q=problem.gradient, A=a_pattern, l=lower, u=upper, **self.settings
+                P=p_pattern, q=gradient, A=a_pattern, l=lower, u=upper, **self.settings
             )
         else:
             assert self._p_index is not None and self._a_index is not None
