@@ -7,6 +7,7 @@ import signal
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import pytest
 
@@ -92,9 +93,10 @@ class _NeverStop:
         pass
 
 
-def test_ctrl_c_stops_both_processes_cleanly() -> None:
+def test_ctrl_c_stops_both_processes_cleanly(tmp_path: Path) -> None:
     """SIGINT to the whole process group, as a terminal's Ctrl-C does: exit code 130, the
     controller's stop frames sent, no process left behind."""
+    can_log = tmp_path / "run.log"
     command = [
         sys.executable,
         "-c",
@@ -104,13 +106,18 @@ def test_ctrl_c_stops_both_processes_cleanly() -> None:
         "udp_multicast",
         "--duration",
         "60",
+        "--can-log",
+        str(can_log),
     ]
     process = subprocess.Popen(
         command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True
     )
     try:
-        time.sleep(12.0)  # two interpreters start, import, build the controller, walk a bit
-        assert process.poll() is None, process.communicate()
+        deadline = time.monotonic() + 300
+        while not (can_log.exists() and can_log.stat().st_size > 100_000):  # walking
+            assert process.poll() is None, process.communicate()
+            assert time.monotonic() < deadline, "no CAN traffic within 300 s"
+            time.sleep(0.05)
         os.killpg(process.pid, signal.SIGINT)
         out, err = process.communicate(timeout=30)
     finally:

@@ -43,11 +43,11 @@ def _free_port() -> int:
         return port
 
 
-def _experiment(duration_s: float) -> Experiment:
-    listen = {role: f"tcp/127.0.0.1:{_free_port()}" for role in ("controller", "rig")}
-    return Experiment(
-        walk=WalkConfig(duration_s=duration_s), telemetry=TelemetryConfig(listen=listen)
-    )
+def _experiment(duration_s: float, wait_for_subscribers_s: float = 0.0) -> Experiment:
+    """A run whose telemetry endpoints are known before it starts (subscribers connect to
+    them); with `wait_for_subscribers_s`, its first tick waits until every key is subscribed."""
+    telemetry = TelemetryConfig(wait_for_subscribers_s=wait_for_subscribers_s).resolved()
+    return Experiment(walk=WalkConfig(duration_s=duration_s), telemetry=telemetry)
 
 
 def _subscriber(command: str, experiment: Experiment, *args: str) -> subprocess.Popen[str]:
@@ -130,24 +130,38 @@ def test_each_nodes_events_have_their_own_key_and_sequence(tmp_path: Path) -> No
 
 def test_killing_a_subscriber_mid_run_changes_nothing() -> None:
     baseline = HilSession(_experiment(4.0)).run()
-    experiment = _experiment(4.0)
+    experiment = _experiment(4.0, wait_for_subscribers_s=60.0)  # it listens from the start
     subscriber = _subscriber("stats", experiment)
+
+    def kill_halfway(tick: int, n_ticks: int) -> None:
+        if tick >= n_ticks // 2 and subscriber.poll() is None:
+            subscriber.send_signal(signal.SIGKILL)
+
     try:
-        session = HilSession(experiment)
-        killer = _kill_after(subscriber, seconds=4.0)
+        session = HilSession(experiment, progress=kill_halfway)
         result = session.run()
     finally:
         subscriber.kill()
         subscriber.wait()
-        killer.join()
+    assert subscriber.returncode == -signal.SIGKILL
     assert baseline.ok and result.ok
     assert baseline.rig is not None and result.rig is not None
     np.testing.assert_array_equal(result.rig.com_x_m, baseline.rig.com_x_m)
 
 
-def _kill_after(process: subprocess.Popen[str], seconds: float) -> threading.Thread:
+def _kill_when_written(
+    process: subprocess.Popen[str], path: Path, size_bytes: int, timeout_s: float = 300.0
+) -> threading.Thread:
+    """SIGKILL the recorder once its file holds `size_bytes` (mid-run, whatever the machine's
+    speed); after `timeout_s` without, kill it anyway and say so."""
+
     def kill() -> None:
-        time.sleep(seconds)
+        deadline = time.monotonic() + timeout_s
+        while not (path.exists() and path.stat().st_size >= size_bytes):
+            if time.monotonic() > deadline:
+                print(f"the recorder never wrote {size_bytes} bytes within {timeout_s:g} s")
+                break
+            time.sleep(0.01)
         process.send_signal(signal.SIGKILL)
 
     thread = threading.Thread(target=kill)
@@ -157,10 +171,10 @@ def _kill_after(process: subprocess.Popen[str], seconds: float) -> threading.Thr
 
 def test_a_recorder_killed_hard_leaves_a_readable_file(tmp_path: Path) -> None:
     path = tmp_path / "killed.mcap"
-    experiment = _experiment(3.0)
+    experiment = _experiment(3.0, wait_for_subscribers_s=60.0)
     recorder = _subscriber("record", experiment, str(path))
     try:
-        killer = _kill_after(recorder, seconds=5.0)
+        killer = _kill_when_written(recorder, path, size_bytes=200_000)
         HilSession(experiment).run()
     finally:
         killer.join()
@@ -197,14 +211,13 @@ def test_undecodable_payloads_are_counted_and_reported_once_per_key() -> None:
 
 
 def test_echo_stats_and_live_view_follow_a_run() -> None:
-    experiment = _experiment(2.0)
+    experiment = _experiment(2.0, wait_for_subscribers_s=60.0)  # until the subscribers joined
     port = str(_free_port())
     followers = {
         "echo": _subscriber("echo", experiment, "--key", "hil/*/gait/**", "--duration", "14"),
         "stats": _subscriber("stats", experiment, "--duration", "14"),
         "live": _subscriber("live", experiment, "--port", port, "--duration", "14"),
     }
-    time.sleep(2.0)  # the subscribers connect (Zenoh retries until the nodes listen)
     assert HilSession(experiment).run().ok
     out = {name: p.communicate(timeout=60)[0] for name, p in followers.items()}
     gait_lines = [line for line in out["echo"].splitlines() if line.startswith("hil/rabbit/gait")]

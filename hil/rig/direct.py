@@ -14,7 +14,7 @@ from controller.walk_brain import WalkBrain
 from controller.walk_run import WalkConfig, WalkLog
 from hil.config.wiring import Wiring
 from hil.rig.plant import Plant
-from hil.rig.scenario import fallen, standing_pose
+from hil.rig.scenario import FALL_CHECK_TICKS, Scenario
 
 
 def run_direct(
@@ -25,31 +25,25 @@ def run_direct(
 ) -> WalkLog:
     """Simulate one run; `progress(fraction)` is called about every simulated second."""
     plant = Plant(description, timestep_s=config.dt_s)
-    plant.set_state(standing_pose(plant, pitch_rad=config.gait.torso_pitch_rad))
-    plant.hold()
+    scenario = Scenario(plant, config)
     brain = WalkBrain(description, wiring.joint_envelope(), config)
     contact_index = {
         side: description.contact_points.index(frame) for side, frame in description.feet.items()
     }
-    pushes = sorted(config.pushes, key=lambda p: p.time_s)
     n_ticks = round(config.duration_s / config.dt_s)
     for k in range(n_ticks):
         t = k * config.dt_s
         truth = plant.ground_truth()
         measured = plant.measure()
         terms = brain.robot.compute(truth.q, truth.v)
-        while pushes and pushes[0].time_s <= t:
-            push = pushes.pop(0)
-            plant.push(push.body, [push.force_n, 0.0, 0.0], push.duration_s)
-        if plant.held and t >= config.hold_s:
-            plant.release()
+        scenario.act(t)
         contact = {side: bool(measured.foot_contact[i]) for side, i in contact_index.items()}
         tau = brain.tick(t, terms, measured.joint_velocity_rad_s, contact).torque_nm
         plant.apply_torques(tau)
         plant.step()
-        if k % 10 == 0:
+        if k % FALL_CHECK_TICKS == 0:
             pitch = pitch_rad(terms.frames[description.imu_frame].rotation)
-            reason = fallen(plant, float(terms.com_position[2]), pitch)
+            reason = scenario.fall(float(terms.com_position[2]), pitch)
             if reason:
                 return brain.log(reason, t)
         if progress is not None and k % 1000 == 0:

@@ -24,7 +24,7 @@ from controller.walk_run import WalkConfig
 from hil.bus.timing.faults import DriverFault
 from hil.config.wiring import Wiring
 from hil.rig.plant import Measurements, Plant
-from hil.rig.scenario import fallen, standing_pose
+from hil.rig.scenario import FALL_CHECK_TICKS, Scenario
 from motor_models.firmware import DriverFirmware, JointMeasurement, make_firmware
 from motor_models.frames import CanFrame, FrameLike
 from motor_models.joint_frame import joint_torque_nm, motor_position_rad, motor_velocity_rad_s
@@ -59,8 +59,7 @@ class Rig:
         self.config = config
         self.sensor_bus = sensor_bus
         self.plant = Plant(wiring.description, timestep_s=config.dt_s)
-        self.plant.set_state(standing_pose(self.plant, pitch_rad=config.gait.torso_pitch_rad))
-        self.plant.hold()
+        self.scenario = Scenario(self.plant, config)
         self.drivers: list[DriverFirmware] = [
             make_firmware(j.motor, j.can_id) for j in wiring.joints
         ]
@@ -69,7 +68,6 @@ class Rig:
         self._on_bus = {
             bus: [i for i, j in enumerate(wiring.joints) if j.bus == bus] for bus in wiring.buses
         }
-        self._pushes = sorted(config.pushes, key=lambda p: p.time_s)
         self._measured = self.plant.measure()
         self.tick = 0
         self.sequence = 0
@@ -122,6 +120,10 @@ class Rig:
                 self.unaddressed += 1
                 continue
             by_driver.setdefault(i, []).append(frame)
+        return self.answer_drivers(by_driver)
+
+    def answer_drivers(self, by_driver: dict[int, list[FrameLike]]) -> list[CanFrame]:
+        """Frames already sorted by the driver (index) they are addressed to, answered."""
         replies: list[CanFrame] = []
         for i, mine in by_driver.items():
             if i in self.dead:
@@ -152,11 +154,7 @@ class Rig:
                 driver.step(t, self._joint_measurement(i))
             tau[i] = joint_torque_nm(self.wiring.joints[i], driver.torque_nm)
         self._stepped.clear()
-        while self._pushes and self._pushes[0].time_s <= t:
-            push = self._pushes.pop(0)
-            self.plant.push(push.body, [push.force_n, 0.0, 0.0], push.duration_s)
-        if self.plant.held and t >= self.config.hold_s:
-            self.plant.release()
+        self.scenario.act(t)
         self._record(t, tau)
         self.plant.apply_torques(tau)
         self.plant.step()
@@ -165,7 +163,7 @@ class Rig:
         self.tick += 1
         self.sequence = (self.sequence + 1) & 0xFF
         self._measured = self.plant.measure()
-        if self.tick % 10 == 0:
+        if self.tick % FALL_CHECK_TICKS == 0:
             self._check_fall()
 
     def _strike(self, t: float) -> None:
@@ -189,7 +187,7 @@ class Rig:
         rotation = np.empty(9)
         mujoco.mju_quat2Mat(rotation, self._measured.imu_orientation_wxyz)
         com_z = float(self.plant.com_position_m[2])
-        self.fall_reason = fallen(self.plant, com_z, pitch_rad(rotation.reshape(3, 3)))
+        self.fall_reason = self.scenario.fall(com_z, pitch_rad(rotation.reshape(3, 3)))
 
     @property
     def measured(self) -> Measurements:

@@ -4,7 +4,6 @@ its sensor nodes publish, its plant steps. What the runtime sees of the emulated
 from collections.abc import Callable
 from dataclasses import dataclass, field, fields
 
-import can
 import numpy as np
 
 from hil.bus.ports import BusPort
@@ -48,7 +47,8 @@ class RigNode:
         self.all_zero_s: float | None = None
         """First rig time after the last command frame at which every driver's torque was zero
         (timed out or out of motor mode); None while any still drives."""
-        self._inbox: dict[str, list[can.Message]] = {bus: [] for bus in rig.wiring.buses}
+        self._inbox: dict[str, dict[int, list[FrameLike]]] = {b: {} for b in rig.wiring.buses}
+        """Per bus, per addressed driver, the frames received since the last answer."""
         self._waiting: set[int] = set(range(len(rig.drivers)))
 
     # --- frames ------------------------------------------------------------------------------
@@ -56,20 +56,22 @@ class RigNode:
         return []
 
     def receive(self, bus: str, frame: FrameLike) -> None:
-        assert isinstance(frame, can.Message)
-        self._inbox.setdefault(bus, []).append(frame)
+        """Addressed once, here: to the driver on `bus` it is for, or counted and dropped."""
         i = self.rig.addressed(bus, frame)
-        if i is not None:
-            self._waiting.discard(i)
-            self.last_command_s = self.rig.time_s
-            self.all_zero_s = None
+        if i is None:
+            self.rig.unaddressed += 1
+            return
+        self._inbox.setdefault(bus, {}).setdefault(i, []).append(frame)
+        self._waiting.discard(i)
+        self.last_command_s = self.rig.time_s
+        self.all_zero_s = None
 
     def respond(self) -> Outgoing:
         """Each driver answers what arrived for it (it steps on it), bus by bus."""
         replies: Outgoing = []
-        for bus, messages in self._inbox.items():
-            replies.extend((bus, r) for r in self.rig.answer(bus, messages))
-            messages.clear()
+        for bus, by_driver in self._inbox.items():
+            replies.extend((bus, r) for r in self.rig.answer_drivers(by_driver))
+            by_driver.clear()
         return replies
 
     def publish(self) -> Outgoing:

@@ -5,6 +5,7 @@ import mujoco
 import numpy as np
 from numpy.typing import NDArray
 
+from controller.walk_run import WalkConfig
 from hil.rig.plant import Plant
 
 FloatArray = NDArray[np.float64]
@@ -65,3 +66,31 @@ def fallen(plant: Plant, com_height_m: float, pitch_rad: float) -> str | None:
     if touching:
         return f"{', '.join(touching)} touched the ground"
     return None
+
+
+FALL_CHECK_TICKS = 10
+"""Ticks between fall checks (a fall takes hundreds of ms; the check reads contacts)."""
+
+
+class Scenario:
+    """The run around the robot, the same in the direct loop and in the rig: the gantry holds it
+    in its standing pose until `hold_s`, pushes act at their times, a fall ends the run."""
+
+    def __init__(self, plant: Plant, config: WalkConfig) -> None:
+        self.plant = plant
+        self.config = config
+        plant.set_state(standing_pose(plant, pitch_rad=config.gait.torso_pitch_rad))
+        plant.hold()
+        self._pushes = sorted(config.pushes, key=lambda p: p.time_s)
+
+    def act(self, time_s: float) -> None:
+        """Before the step that starts at `time_s`: the pushes due, the release."""
+        while self._pushes and self._pushes[0].time_s <= time_s:
+            push = self._pushes.pop(0)
+            self.plant.push(push.body, [push.force_n, 0.0, 0.0], push.duration_s)
+        if self.plant.held and time_s >= self.config.hold_s:
+            self.plant.release()
+
+    def fall(self, com_height_m: float, pitch_rad: float) -> str | None:
+        """Why the robot counts as fallen (`fallen`), or None."""
+        return fallen(self.plant, com_height_m, pitch_rad)
