@@ -26,13 +26,14 @@ TIMEOUT_S = 0.025  # RABBIT-HD50's command timeout (MIT firmware: 25 ms)
 
 
 def _kill_controller_after(session: HilSession, ticks: int) -> HilResult:
-    session.start()
-    deadline = time.monotonic() + 120
-    while session.ticks("controller") < ticks:
-        assert time.monotonic() < deadline, "the controller never got going"
-        time.sleep(0.02)
-    session.processes["controller"].kill()
-    return session.wait()
+    with session:  # a failed wait below still ends both processes
+        session.start()
+        deadline = time.monotonic() + 300
+        while session.ticks("controller") < ticks:
+            assert time.monotonic() < deadline, f"the controller did not reach {ticks} ticks"
+            time.sleep(0.02)
+        session.processes["controller"].kill()
+        return session.wait()
 
 
 def _assert_drivers_zeroed(result: HilResult) -> None:

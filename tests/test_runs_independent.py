@@ -77,6 +77,15 @@ def test_two_recorded_udp_runs_at_once_each_record_only_their_own(tmp_path: Path
     assert ids[0] != ids[1]
 
 
+def _ended(pid: int) -> bool:
+    """No such process, or only its zombie (exited, not yet reaped by init)."""
+    try:
+        stat = Path(f"/proc/{pid}/stat").read_text()
+    except FileNotFoundError:
+        return True
+    return stat.rsplit(")", 1)[1].split()[0] == "Z"
+
+
 def _group_members(pgid: int) -> list[str]:
     listing = subprocess.run(
         ["ps", "-o", "pid=,args=", "-g", str(pgid)], capture_output=True, text=True
@@ -111,3 +120,29 @@ def test_a_launcher_killed_with_sigkill_leaves_no_process_and_a_finished_recordi
         summary = make_reader(file).get_summary()
     assert summary is not None and summary.statistics is not None  # the file was finished
     assert summary.statistics.message_count > 100
+
+
+def test_a_launcher_that_exits_without_waiting_ends_its_nodes() -> None:
+    """A script that starts a run and ends (an exception, a forgotten wait()) exits at once, and
+    its nodes with it: multiprocessing joins non-daemon children at exit, which hung pytest."""
+    script = (
+        "from hil.config.experiment import Experiment\n"
+        "from hil.runtime.launch import HilSession\n"
+        "from controller.walk_run import WalkConfig\n"
+        "session = HilSession(Experiment(bus={'kind': 'udp_multicast'},"
+        " walk=WalkConfig(duration_s=60.0)))\n"
+        "session.start()\n"
+        "print(' '.join(str(p.pid) for p in session.processes.values()), flush=True)\n"
+        "raise SystemExit(3)\n"
+    )
+    launcher = subprocess.run(
+        [sys.executable, "-c", script], capture_output=True, text=True, timeout=120
+    )
+    assert launcher.returncode == 3, launcher.stderr
+    pids = [int(pid) for pid in launcher.stdout.split()]
+    assert len(pids) == 2
+
+    def gone() -> bool:
+        return all(_ended(pid) for pid in pids)
+
+    _wait_until(gone, 30, f"node processes {pids} to end")

@@ -263,6 +263,7 @@ class HilSession:
                 process = context.Process(
                     target=_node_process,
                     name=f"hil-{role}",
+                    daemon=True,  # an interpreter that exits without wait() ends them, not joins
                     args=(
                         role,
                         self.experiment.model_dump_json(),
@@ -321,6 +322,16 @@ class HilSession:
                     why = f"{role} process died (exit code {process.exitcode})"
                     errors[role] = NodeError("ProcessDied", why)
                     self._stop.set()
+
+    def __enter__(self) -> "HilSession":
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def close(self) -> None:
+        """End every spawned node (idempotent): for a caller that gives up before `wait()`."""
+        self._reap()
 
     def _reap(self) -> None:
         """Every spawned node ends: told to stop, then joined, then terminated, then killed."""

@@ -71,6 +71,7 @@ class RecorderProcess:
         self.process: BaseProcess = context.Process(
             target=_recorder_main,
             name="hil-recorder",
+            daemon=True,  # an interpreter that exits without stop() ends it, not joins it
             args=(str(path), connect, self._ready, self._stop, self._results, os.getpid()),
         )
 
