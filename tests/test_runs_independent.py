@@ -133,10 +133,15 @@ def test_a_launcher_that_exits_without_waiting_ends_its_nodes() -> None:
         " walk=WalkConfig(duration_s=60.0)))\n"
         "session.start()\n"
         "print(' '.join(str(p.pid) for p in session.processes.values()), flush=True)\n"
+        "while session.ticks('controller') < 100:  # both nodes are up and walking\n"
+        "    time.sleep(0.05)\n"
         "raise SystemExit(3)\n"
     )
     launcher = subprocess.run(
-        [sys.executable, "-c", script], capture_output=True, text=True, timeout=120
+        [sys.executable, "-c", "import time\n" + script],
+        capture_output=True,
+        text=True,
+        timeout=300,
     )
     assert launcher.returncode == 3, launcher.stderr
     pids = [int(pid) for pid in launcher.stdout.split()]
