@@ -11,7 +11,6 @@ from hil.bus.ports import BusConfig, BusTiming
 from hil.bus.timing.faults import Faults
 from hil.cli.summary import comparison_rows, format_table, outcome, summary_rows
 from hil.config.experiment import Experiment, load_experiment
-from hil.rig.direct import run_direct
 from hil.runtime.launch import HilSession
 from motor_models.config_io import load_model, validate
 
@@ -136,6 +135,9 @@ def run(
         click.echo(f"wrote {r.path}: {r.messages} telemetry messages, {r.lost} lost")
     if compare:
         wiring = experiment.load_wiring()
+        # the simulator, imported here only: a spawned node re-imports the CLI (its main module)
+        from hil.rig.direct import run_direct
+
         direct = run_direct(wiring.description, wiring, experiment.walk)
         click.echo("\nHIL vs direct loop (same scenario):")
         click.echo(format_table(comparison_rows(result, direct)))

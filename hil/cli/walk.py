@@ -9,7 +9,6 @@ import numpy as np
 import configs
 from controller.walk_run import Push, WalkConfig, WalkLog
 from hil.config.wiring import load_wiring
-from hil.rig.direct import run_direct
 
 DEFAULT_WIRING = configs.path("robots/rabbit/wiring.yaml")
 
@@ -87,6 +86,9 @@ def walk(
             step = int(fraction * 100) - last[0]
             bar.update(step)
             last[0] += step
+
+        # the simulator, imported here only: a spawned node re-imports the CLI (its main module)
+        from hil.rig.direct import run_direct
 
         log = run_direct(wiring.description, wiring, config, progress=progress)
         bar.update(100 - last[0])
