@@ -1,4 +1,5 @@
 #!/usr/bin/env bash
+# VCAN_VM_TIMEOUT (default 2400 s) bounds the VM: a TCG-emulated VM on a busy 2-vCPU host took over 900 s.
 # Run a command where a real Linux kernel's vcan0 exists, on a machine whose kernel has no CAN:
 # boot Debian's kernel under QEMU (software emulation), the host's root shared over 9p (same
 # paths, same Python environment), load can, can-raw, can-dev and vcan, bring up vcan0, run the
@@ -94,7 +95,7 @@ rm -f "$status"
 chmod +x "$inner"
 
 rc=0
-timeout "${VCAN_VM_TIMEOUT:-900}" qemu-system-x86_64 -accel tcg -cpu max -m "$memory" -smp 2 -nographic -no-reboot \
+timeout "${VCAN_VM_TIMEOUT:-2400}" qemu-system-x86_64 -accel tcg -cpu max -m "$memory" -smp 2 -nographic -no-reboot \
     -kernel "$work/vmlinuz" -initrd "$work/initrd.gz" \
     -append "console=ttyS0 panic=-1 quiet loglevel=1 vcanvm.inner=$inner" \
     -virtfs local,path=/,mount_tag=hostroot,security_model=passthrough,id=hostroot,multidevs=remap \

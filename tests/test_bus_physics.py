@@ -163,4 +163,7 @@ def test_real_time_over_udp_processes_on_timed_buses_reports_each_bus() -> None:
         # a floor from the run's own ticks, however many this machine's wall clock allowed
         assert sent_and_heard >= 2 * controller.ticks
         assert load.frames >= 0.99 * sent_and_heard  # the other process's counted too
-        assert 0.05 < load.load < 1.0 and load.latency_p50_s >= 101e-6  # ≥ one 6-byte reply
+        # busy time covers at least every counted frame's shortest length (44 bits), however
+        # few frames this machine's wall clock let through
+        floor = load.frames * 44 / (load.bitrate * load.elapsed_s)
+        assert floor <= load.load < 1.0 and load.latency_p50_s >= 101e-6  # ≥ one 6-byte reply

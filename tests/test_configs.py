@@ -150,7 +150,7 @@ def test_wheel_ships_the_configs_and_they_resolve_from_the_install(tmp_path: Pat
     probe = (
         "import configs, hil.config.experiment as e; from pathlib import Path\n"
         "wiring = e.Experiment().load_wiring()\n"
-        "print(Path(configs.__file__).parent, Path(e.__file__).parents[1], e.DEFAULT_WIRING,\n"
+        "print(Path(configs.__file__).parent, Path(e.__file__).parents[2], e.DEFAULT_WIRING,\n"
         "      wiring.description.scene)\n"
     )
     result = subprocess.run(

@@ -63,12 +63,13 @@ def test_killing_the_controller_real_time() -> None:
     """Real time: the rig keeps its own clock, so only the drivers' timeout acts. The robot stays
     on the gantry (hold_s beyond the run) so that the test does not depend on walking, and the
     controller's own stale-reply watchdog is widened past this machine's stalls (tens of ms)
-    so that it is the kill, not a stall, that ends the run."""
-    walk = WalkConfig(duration_s=3.0, hold_s=10.0)
+    so that it is the kill, not a stall, that ends the run. The kill comes after 300 computed
+    ticks of a 10 s schedule: a loaded machine skips ticks, and the run must still be going."""
+    walk = WalkConfig(duration_s=10.0, hold_s=20.0)
     experiment = Experiment(
         mode="realtime", bus={"kind": "udp_multicast"}, walk=walk, stale_limit_s=1.0
     )
-    _assert_drivers_zeroed(_kill_controller_after(HilSession(experiment), ticks=1000))
+    _assert_drivers_zeroed(_kill_controller_after(HilSession(experiment), ticks=300))
 
 
 def test_a_silent_controller_is_named_by_the_rig() -> None:
