@@ -1,5 +1,6 @@
-"""`hil telemetry echo|stats|record|plot`: the subscribers. They connect to the nodes'
-endpoints (default: the controller's and the rig's on this host) and never touch the loop."""
+"""`hil telemetry echo|stats|record|plot|live`: the subscribers. They connect to the nodes'
+endpoints (default: the controller's and the rig's on this host) and never touch the loop.
+`hil telemetry repair`: a recording or CAN log cut by a kill, made complete."""
 
 import sys
 import time
@@ -132,6 +133,51 @@ def plot(path: Path, out_dir: Path) -> None:
         click.echo(f"{path}: cut short; plotting its complete chunks", err=True)
     for written in plot_recording(recording, out_dir):
         click.echo(f"wrote {written}")
+
+
+@telemetry.command()
+@click.argument("path", type=click.Path(exists=True, dir_okay=False, path_type=Path))
+@click.option(
+    "-o",
+    "--output",
+    type=click.Path(dir_okay=False, path_type=Path),
+    help="Write the repaired file here [default: in place, through a temporary file].",
+)
+def repair(path: Path, output: Path | None) -> None:
+    """Make a file cut by a kill complete: an MCAP recording is rewritten with its summary and
+    index (losing at most the incomplete chunk at the cut); a candump log (`--can-log`) loses
+    its cut last line. A complete file is left as it is."""
+    from hil.bus.can_log import trim_cut_line
+    from hil.telemetry.repair import MAGIC, repair_recording
+
+    with path.open("rb") as file:
+        is_mcap = file.read(len(MAGIC)) == MAGIC
+    if is_mcap:
+        fixed = repair_recording(path, output)
+        kept = (
+            f"{fixed.messages} messages on {fixed.channels} channels, last at {fixed.last_s:.3f} s"
+        )
+        if fixed.complete:
+            click.echo(f"{path}: complete already ({kept}); nothing written")
+        elif fixed.dropped_bytes:
+            click.echo(
+                f"{fixed.output}: {kept}; dropped the cut tail of {fixed.dropped_bytes} bytes"
+            )
+        else:
+            click.echo(
+                f"{fixed.output}: {kept}; the cut fell between records (nothing dropped); "
+                "summary and index written"
+            )
+        return
+    log = trim_cut_line(path, output)
+    last = f", last at {log.last_s:.6f} s" if log.last_s is not None else ""
+    if log.dropped_bytes == 0:
+        click.echo(f"{path}: complete already ({log.frames} frames{last}); nothing written")
+    else:
+        click.echo(
+            f"{output or path}: {log.frames} frames{last}; "
+            f"dropped the cut last line of {log.dropped_bytes} bytes"
+        )
 
 
 @telemetry.command()

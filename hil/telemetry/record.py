@@ -2,10 +2,13 @@
 
 One channel per key, JSON messages with a JSON Schema per message type (`jsonschema`
 channels, which Foxglove decodes), log time = arrival, publish time = the publisher's clock,
-sequence = the telemetry sequence number. Chunks are small (64 KiB, about 0.1 s at 1 kHz) and
-the file is flushed after each message batch, so a recorder killed hard leaves every complete
-chunk readable (`read_recording` tolerates the torn tail); Ctrl-C or the run's end finishes the
-file with its index. Gaps are accounted by sequence number and written as metadata.
+sequence = the telemetry sequence number. A chunk ends when 100 ms of wall time have passed
+since its first message (or at 256 KiB, whichever comes first) and is written out at once, so a
+recorder killed hard (SIGKILL) loses at most the last 100 ms: every complete chunk stays
+readable (`read_recording` tolerates the torn tail, `hil telemetry repair` rewrites the file
+with its index); Ctrl-C, SIGTERM or the run's end finishes the file with its index. The nodes'
+run info is written as metadata as soon as it is known (a cut file keeps it); the per-key
+accounts (gaps by sequence number) at the end.
 """
 
 import json
@@ -26,7 +29,12 @@ from hil.errors import HilError
 from hil.telemetry.schema import MESSAGE_TYPES, json_schema, to_json_values
 from hil.telemetry.subscribe import Arrival, Subscription
 
-CHUNK_BYTES = 64 * 1024
+CHUNK_S = 0.1
+"""A chunk ends this long (wall time) after its first message: what a hard kill can lose."""
+CHUNK_BYTES = 256 * 1024
+"""... or when its messages reach this size (a burst after a stall)."""
+_MESSAGE_OVERHEAD_BYTES = 31
+"""An MCAP message record's header: opcode, length, channel, sequence, two times."""
 
 
 class McapRecorder:
@@ -37,7 +45,9 @@ class McapRecorder:
         except OSError as exc:
             raise HilError(f"cannot write the recording {path}: {exc}") from exc
         self.path = path
-        self._writer = Writer(self._file, chunk_size=CHUNK_BYTES, compression=CompressionType.ZSTD)
+        # chunks are ended here (`_end_chunk`), by time or size: the writer's own size limit
+        # is set out of the way
+        self._writer = Writer(self._file, chunk_size=1 << 40, compression=CompressionType.ZSTD)
         self._writer.start(profile="", library="qp-hil")
         self._schemas = {
             type_id: self._writer.register_schema(
@@ -47,8 +57,13 @@ class McapRecorder:
         }
         self._channels: dict[str, int] = {}
         self.messages = 0
+        self.chunks = 0
+        self._chunk_started: float | None = None
+        """`time.monotonic()` of the current chunk's first message; None: no open chunk."""
+        self._chunk_bytes = 0
         self.run_info: dict[str, str] = {}
         """Each node's info queryable's answer, written as metadata `run_info`."""
+        self._run_info_written = False
 
     def write(self, arrival: Arrival) -> None:
         message = arrival.message
@@ -58,21 +73,46 @@ class McapRecorder:
                 arrival.key, "json", self._schemas[message.type.type_id]
             )
             self._channels[arrival.key] = channel
+        data = json.dumps(to_json_values(message)).encode()
         self._writer.add_message(
             channel,
             log_time=arrival.arrival_ns,
-            data=json.dumps(to_json_values(message)).encode(),
+            data=data,
             publish_time=message.time_ns,
             sequence=message.sequence,
         )
         self.messages += 1
+        if self._chunk_started is None:
+            self._chunk_started = time.monotonic()
+        self._chunk_bytes += len(data) + _MESSAGE_OVERHEAD_BYTES
+        if self._chunk_bytes >= CHUNK_BYTES:
+            self._end_chunk()
+
+    def write_run_info(self, run_info: dict[str, str]) -> None:
+        """The nodes' info, as metadata `run_info`, at once (so that a cut file keeps it)."""
+        self.run_info = run_info
+        if run_info and not self._run_info_written:
+            self._writer.add_metadata("run_info", run_info)
+            self._run_info_written = True
+
+    def _end_chunk(self) -> None:
+        """Compress the open chunk, write it and its message index, flush the file."""
+        self._writer.flush()  # type: ignore[no-untyped-call]
+        self._chunk_started = None
+        self._chunk_bytes = 0
+        self.chunks += 1
 
     def flush(self) -> None:
-        self._file.flush()
+        """Call often (after each batch, and when idle): ends the open chunk once it is
+        `CHUNK_S` old, and writes out what is buffered."""
+        if self._chunk_started is not None and time.monotonic() - self._chunk_started >= CHUNK_S:
+            self._end_chunk()
+        else:
+            self._file.flush()
 
     def finish(self, accounts: dict[str, Any]) -> None:
         """Write the per-key accounts (count, gaps, lost) as metadata, then the index."""
-        if self.run_info:
+        if self.run_info and not self._run_info_written:
             self._writer.add_metadata("run_info", self.run_info)
         self._writer.add_metadata(
             "telemetry_accounts",
@@ -98,10 +138,11 @@ def record(
         while not should_stop():
             arrival = subscription.receive(0.05)
             if arrival is None:
+                recorder.flush()  # the open chunk ends on time even when nothing arrives
                 continue
             recorder.write(arrival)
             if not recorder.run_info:
-                recorder.run_info = subscription.run_info()
+                recorder.write_run_info(subscription.run_info())
             for more in subscription.drain():
                 recorder.write(more)
             recorder.flush()
