@@ -17,12 +17,14 @@ from hil.calibration.procedure import calibrate
 from hil.calibration.sweep import (
     BenchClient,
     CalibrationAborted,
+    calibration_torque_range,
     default_plan,
     run_sweep,
     with_torque_range,
 )
 from hil.cli import cli
 from hil.config.experiment import Experiment
+from hil.errors import HilError
 from hil.runtime.launch import HilSession
 from motor_models.catalog import default_catalog
 from motor_models.envelope import TorqueEnvelope
@@ -181,3 +183,88 @@ def test_calibrate_command_writes_the_file_and_the_plot(tmp_path: Path) -> None:
     assert "fit RMS error" in result.output and "no-load rad/s" in result.output
     assert load_motor_spec(out).name == "RABBIT-HD50 #SN42"
     assert plot.read_bytes()[:4] == b"\x89PNG"
+
+
+MIT_MOTORS = sorted(n for n, s in default_catalog().items() if isinstance(s.protocol, MitProtocol))
+CATALOG_TOLERANCE = 0.01
+"""Fitted against the bench's hidden envelope, every parameter: 1% (seen: within 0.1% over 12
+units of each catalog motor)."""
+
+
+@pytest.mark.parametrize("name", MIT_MOTORS)
+def test_the_documented_command_calibrates_every_catalog_motor_with_its_defaults(
+    name: str, tmp_path: Path
+) -> None:
+    """`hil calibrate MOTOR -o cal.yaml`, nothing else: the torque range and the speeds come
+    from the datasheet (it failed for every catalog motor with a fixed grid and the catalog's
+    range: too few speeds on the voltage line, or a range below a +20% unit's peak)."""
+    out = tmp_path / "cal.yaml"
+    result = CliRunner().invoke(cli, ["calibrate", name, "-o", str(out)])
+    assert result.exit_code == 0, (result.output, result.exception)
+    assert "fit RMS error" in result.output
+    unit = spread_unit(default_catalog()[name], 0)  # the bench's default unit (--bench-spread 0)
+    fitted = load_motor_spec(out).envelope
+    for direction in ("positive", "negative"):
+        true, got = getattr(unit.envelope, direction), getattr(fitted, direction)
+        for limit in ("peak_torque_nm", "knee_speed_rad_s", "no_load_speed_rad_s"):
+            assert getattr(got, limit) == pytest.approx(
+                getattr(true, limit), rel=CATALOG_TOLERANCE
+            ), (direction, limit)
+        assert got.braking_limit_nm == pytest.approx(true.braking_limit_nm, rel=CATALOG_TOLERANCE)
+
+
+def test_a_knee_near_the_no_load_speed_gets_more_speeds_on_the_voltage_line(tmp_path: Path) -> None:
+    """AK10-9 unit 5: the fixed grid puts too few samples on its narrow voltage line; the
+    sweep adds speeds between the plateau's last and the first at zero torque."""
+    datasheet = default_catalog()["AK10-9"]
+    torque_range = calibration_torque_range(datasheet)
+    unit = spread_unit(datasheet, 5)
+    config = BusConfig().resolved(("bench",), "refine")
+    bench_port, tool_port = (
+        open_ports(config, "bench")["bench"],
+        open_ports(config, "tool")["bench"],
+    )
+    bench = DynoBench(with_torque_range(unit, torque_range), 1, bench_port)
+    client = BenchClient(with_torque_range(datasheet, torque_range), 1, tool_port, bench.serve)
+    try:
+        report = calibrate(datasheet, client, default_plan(client.spec), "u5", tmp_path / "c.yaml")
+    finally:
+        bench_port.close()
+        tool_port.close()
+    assert report.sweep.refined == 8
+    for direction in ("positive", "negative"):
+        true = getattr(unit.envelope, direction)
+        got = getattr(report.fit.envelope, direction)
+        assert got.knee_speed_rad_s == pytest.approx(true.knee_speed_rad_s, rel=CATALOG_TOLERANCE)
+
+
+@pytest.mark.parametrize(
+    ("args", "limit"),
+    [
+        (["--max-speed", "20"], "the voltage line (knee and no-load speed) is not seen"),
+        (["--torque-range", "18"], "the peak torque is not seen"),
+    ],
+)
+def test_a_failed_fit_writes_its_plot_and_names_the_limit_it_could_not_see(
+    args: list[str], limit: str, tmp_path: Path
+) -> None:
+    """AK80-9 calibrates with its defaults (above); a ceiling below its knee, or a torque range
+    at its datasheet peak (below this unit's negative peak), cannot."""
+    out, plot = tmp_path / "cal.yaml", tmp_path / "cal.png"
+    result = CliRunner().invoke(
+        cli, ["calibrate", "AK80-9", "-o", str(out), "--plot", str(plot), *args]
+    )
+    assert isinstance(result.exception, FitError), result.output
+    assert limit in str(result.exception) and str(plot) in str(result.exception)
+    assert plot.read_bytes()[:4] == b"\x89PNG"
+    assert not out.exists()
+
+
+def test_an_odrive_motor_is_refused_clearly(tmp_path: Path) -> None:
+    out = tmp_path / "never.yaml"
+    result = CliRunner().invoke(cli, ["calibrate", "ODrive-D6374", "-o", str(out)])
+    assert isinstance(result.exception, HilError)  # `hil` prints it as one line, exit 1
+    assert "ODrive-D6374 speaks odrive: hil calibrate drives MIT-mode motors only" in str(
+        result.exception
+    )
+    assert not out.exists()

@@ -1,6 +1,8 @@
 """One calibration from sweep to file: sweep over CAN, fit, write the calibration file in the
 catalog's schema (atomically: a temporary file renamed into place only after a complete,
-valid fit, so an aborted sweep leaves no half-file), plot."""
+valid fit, so an aborted sweep leaves no half-file), plot. A sweep whose samples do not
+determine the envelope writes no file, but its plot (the samples against the datasheet), and
+says which limit it could not see."""
 
 import datetime
 import os
@@ -10,7 +12,7 @@ from pathlib import Path
 
 import yaml
 
-from hil.calibration.fit import Fit, fit_envelope
+from hil.calibration.fit import Fit, FitError, fit_envelope
 from hil.calibration.sweep import BenchClient, SweepPlan, SweepResult, run_sweep
 from motor_models.spec import Calibration, MotorSpec, load_motor_spec
 
@@ -25,11 +27,14 @@ class CalibrationReport:
     plot: Path | None
 
 
-def calibrated_spec(datasheet: MotorSpec, fit: Fit, serial: str, plan: SweepPlan) -> MotorSpec:
+def calibrated_spec(
+    datasheet: MotorSpec, fit: Fit, serial: str, plan: SweepPlan, refined: int = 0
+) -> MotorSpec:
     today = datetime.date.today().isoformat()
+    added = f" (and {refined} on the voltage line)" if refined else ""
     method = (
-        f"hil calibrate: dynamometer sweep over CAN, {len(plan.speeds_rad_s)} speeds up to "
-        f"{max(plan.speeds_rad_s):.2f} rad/s in both directions, torque levels "
+        f"hil calibrate: dynamometer sweep over CAN, {len(plan.speeds_rad_s)} speeds{added} up "
+        f"to {max(plan.speeds_rad_s):.2f} rad/s in both directions, torque levels "
         f"{', '.join(f'{x:g}' for x in plan.torque_levels)} of the command range, "
         "saturated samples fitted per direction"
     )
@@ -69,10 +74,21 @@ def calibrate(
 ) -> CalibrationReport:
     """`datasheet`: what the tool knows of the motor (initial guesses, continuous torque)."""
     sweep = run_sweep(client, plan, progress)
-    fit = fit_envelope(
-        sweep.samples, datasheet.envelope.continuous_torque_nm, client.codec.ranges.torque_max_nm
-    )
-    spec = calibrated_spec(datasheet, fit, serial, plan)
+    try:
+        fit = fit_envelope(
+            sweep.samples,
+            datasheet.envelope.continuous_torque_nm,
+            client.codec.ranges.torque_max_nm,
+        )
+    except FitError as exc:
+        if plot_path is None:
+            raise
+        from hil.plots.calibration import plot_calibration  # matplotlib loads when first used
+
+        title = f"{datasheet.name}: no fit, {exc.limit} not seen"
+        plot_calibration(sweep.samples, None, datasheet.envelope, title, plot_path)
+        raise FitError(f"{exc}; no file written; the samples: {plot_path}", exc.limit) from exc
+    spec = calibrated_spec(datasheet, fit, serial, plan, sweep.refined)
     write_spec(spec, path)
     plot = None
     if plot_path is not None:

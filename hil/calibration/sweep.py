@@ -3,6 +3,13 @@ command rising torques in the motoring and the braking quadrant and read the tor
 driver reports achieving. A level the driver could not reach is a saturated sample: the
 envelope at that speed is what it achieved.
 
+The plan comes from the datasheet (`default_plan`): a driver torque range above any unit's
+peak (`calibration_torque_range`), a quarter of the speeds on the plateau and the rest across
+where a unit's voltage line can be (its knee and no-load speed ±20% off the datasheet's).
+Should a direction's sweep still put fewer than `MIN_LINE_POINTS` + 1 samples on the line (a
+knee close to the no-load speed), `refine_speeds` more are swept between the last speed on
+the plateau and the first at zero torque, where every one is on the line.
+
 Safety: a speed ceiling; abort on a driver fault or silence (zero torque and exit motor mode
 are sent first; nothing is written); a cool-down at zero torque and speed when the reported
 winding temperature comes within `cool_margin_k` of the derating start.
@@ -17,6 +24,13 @@ import numpy as np
 
 from hil.bus.ports import BusPort
 from hil.calibration.dyno import DYNO_STATUS_ID, decode_status, set_speed_frame
+from hil.calibration.fit import (
+    LINE_RANGE,
+    MIN_LINE_POINTS,
+    motoring_limits,
+    on_voltage_line,
+    plateau_peak,
+)
 from hil.config.wiring import WiredJoint
 from hil.errors import HilError
 from hil.robot.motor_client import MitClient, MotorState
@@ -27,13 +41,29 @@ REPLY_TIMEOUT_S = 0.2
 SETTLE_TOLERANCE_RAD_S = 0.02
 HOLD_STEPS = 5
 """Commands per torque level (1 ms each); the sample averages the last three replies."""
+UNIT_SPREAD = 0.2
+"""How far a unit's envelope may be off its datasheet, per parameter (the plan covers it)."""
+RANGE_MARGIN = 1.5
+"""The calibration torque range over the datasheet's largest limit: above a +20% unit's."""
 
 
 def _require_mit(spec: MotorSpec) -> None:
     if not isinstance(spec.protocol, MitProtocol):
         raise HilError(
-            f"{spec.name}: calibration speaks MIT mode; this motor speaks {spec.protocol.kind}"
+            f"{spec.name} speaks {spec.protocol.kind}: hil calibrate drives MIT-mode motors only "
+            "(torque commands and replies in MIT frames); it cannot calibrate this motor"
         )
+
+
+def calibration_torque_range(spec: MotorSpec) -> float:
+    """The MIT torque range the driver is set to for calibration: the protocol's, or 1.5x the
+    datasheet's largest peak or braking limit (rounded up to a whole N·m) where that is more;
+    a range at or below a unit's peak would hide its peak."""
+    _require_mit(spec)
+    assert isinstance(spec.protocol, MitProtocol)
+    envelope = spec.envelope
+    largest = max(d.braking_limit_nm for d in (envelope.positive, envelope.negative_or_mirror))
+    return max(spec.protocol.torque_max_nm, float(math.ceil(RANGE_MARGIN * largest)))
 
 
 def with_torque_range(spec: MotorSpec, torque_range_nm: float | None) -> MotorSpec:
@@ -65,6 +95,8 @@ class SweepResult:
     samples: list[Sample] = field(default_factory=list)
     cool_downs: int = 0
     commands: int = 0
+    refined: int = 0
+    """Speeds added where too few samples fell on the voltage line (both directions)."""
 
 
 @dataclass(frozen=True)
@@ -76,24 +108,54 @@ class SweepPlan:
     ceiling_rad_s: float = math.inf
     cool_margin_k: float = 5.0
     cool_to_margin_k: float = 15.0
+    refine_speeds: int = 8
+    """Speeds added per direction where too few samples fell on the voltage line (0: none)."""
 
 
 def default_plan(
     spec: MotorSpec, n_speeds: int = 40, max_speed_rad_s: float | None = None
 ) -> SweepPlan:
-    """Speeds up to 1.5x the datasheet's no-load speed (a unit may exceed it by 20%), under the
-    protocol's velocity range and any user ceiling."""
+    """Speeds from the datasheet: a quarter (at least 2) up to 0.8x the knee, the plateau; the
+    rest from there to 1.2x the no-load speed, where a unit's voltage line can be. Under a
+    ceiling of 1.5x the no-load speed, the protocol's velocity range and `max_speed_rad_s`."""
     _require_mit(spec)
     assert isinstance(spec.protocol, MitProtocol)
-    no_load = max(
-        spec.envelope.positive.no_load_speed_rad_s,
-        spec.envelope.negative_or_mirror.no_load_speed_rad_s,
-    )
+    if n_speeds < 4:
+        raise HilError(f"--speeds {n_speeds}: at least 4 speeds per direction")
+    directions = (spec.envelope.positive, spec.envelope.negative_or_mirror)
+    no_load = max(d.no_load_speed_rad_s for d in directions)
+    knee = min(d.knee_speed_rad_s for d in directions)
     ceiling = min(1.5 * no_load, 0.95 * spec.protocol.velocity_max_rad_s)
     if max_speed_rad_s is not None:
         ceiling = min(ceiling, max_speed_rad_s)
-    speeds = tuple(float(s) for s in np.linspace(0.1 * ceiling / n_speeds, ceiling, n_speeds))
+    top = min((1.0 + UNIT_SPREAD) * no_load, ceiling)
+    line_from = min((1.0 - UNIT_SPREAD) * knee, 0.5 * top)
+    n_plateau = max(2, n_speeds // 4)
+    plateau = np.linspace(0.0, line_from, n_plateau + 1)[1:]
+    line = np.linspace(line_from, top, n_speeds - n_plateau + 1)[1:]
+    speeds = tuple(float(s) for s in np.concatenate([plateau, line]))
     return SweepPlan(speeds, ceiling_rad_s=ceiling)
+
+
+def refinement(samples: list[Sample], sign: float, plan: SweepPlan) -> tuple[float, ...]:
+    """Speeds to add to one direction's sweep: none if its samples already put
+    `MIN_LINE_POINTS` + 1 on the voltage line (or the plateau is not seen yet); else
+    `plan.refine_speeds` evenly between the last speed on the plateau and the first at zero
+    torque (the top speed swept if none), all of them on the line."""
+    speed, torque = motoring_limits(samples, sign)
+    if plan.refine_speeds == 0 or not torque.size:
+        return ()
+    peak = plateau_peak(torque)
+    if on_voltage_line(torque, peak).sum() > MIN_LINE_POINTS:
+        return ()
+    on_plateau = speed[torque >= LINE_RANGE[1] * peak]
+    low = float(on_plateau.max()) if on_plateau.size else 0.0
+    at_zero = speed[(speed > low) & (torque <= LINE_RANGE[0] * peak)]
+    high = float(at_zero.min()) if at_zero.size else float(speed.max())
+    if high <= low:
+        return ()
+    inside = np.linspace(low, high, plan.refine_speeds + 2)[1:-1]
+    return tuple(float(s) for s in inside if s <= plan.ceiling_rad_s)
 
 
 class BenchClient:
@@ -174,40 +236,59 @@ def run_sweep(
 ) -> SweepResult:
     """The whole sweep; on any abort the motor is left at zero torque, out of motor mode."""
     result = SweepResult()
-    torque_range = client.codec.ranges.torque_max_nm
-    thermal = client.spec.thermal
-    total, done = 2 * len(plan.speeds_rad_s), 0
+    total, done = plan_length(plan), 0
     try:
         client.enter()
         for direction in (1.0, -1.0):
             for speed in plan.speeds_rad_s:
-                if speed > plan.ceiling_rad_s:
-                    raise CalibrationAborted(f"speed {speed:.2f} rad/s above the ceiling")
-                omega = direction * speed
-                client.set_speed(omega)
-                for quadrant in (direction, -direction):  # motoring, then braking
-                    for level in plan.torque_levels:
-                        sample = _sample(client, omega, quadrant * level * torque_range)
-                        if (
-                            thermal is not None
-                            and sample.temperature_c
-                            >= thermal.derating_start_c - plan.cool_margin_k
-                        ):
-                            _cool_down(client, thermal.derating_start_c - plan.cool_to_margin_k)
-                            result.cool_downs += 1
-                            client.set_speed(omega)
-                            sample = _sample(client, omega, quadrant * level * torque_range)
-                        result.samples.append(sample)
-                        if sample.saturated:
-                            break
+                _sweep_speed(client, plan, direction * speed, result)
                 done += 1
                 if progress is not None:
                     progress(done, total)
+            extra = refinement(result.samples, direction, plan)
+            for speed in extra:
+                _sweep_speed(client, plan, direction * speed, result)
+                done += 1
+                if progress is not None:
+                    progress(done, total)
+            result.refined += len(extra)
+            done += plan.refine_speeds - len(extra)
+            if progress is not None:
+                progress(done, total)
         client.set_speed(0.0)
     finally:
         client.safe_stop()
         result.commands = client.commands
     return result
+
+
+def plan_length(plan: SweepPlan) -> int:
+    """Speeds a sweep runs at most, both directions, refinement included (for progress)."""
+    return 2 * (len(plan.speeds_rad_s) + plan.refine_speeds)
+
+
+def _sweep_speed(client: BenchClient, plan: SweepPlan, omega: float, result: SweepResult) -> None:
+    """At one speed: rising torques in the motoring quadrant, then the braking one, each up to
+    the first saturated level."""
+    if abs(omega) > plan.ceiling_rad_s:
+        raise CalibrationAborted(f"speed {abs(omega):.2f} rad/s above the ceiling")
+    torque_range = client.codec.ranges.torque_max_nm
+    thermal = client.spec.thermal
+    direction = math.copysign(1.0, omega)
+    client.set_speed(omega)
+    for quadrant in (direction, -direction):  # motoring, then braking
+        for level in plan.torque_levels:
+            sample = _sample(client, omega, quadrant * level * torque_range)
+            if thermal is not None and (
+                sample.temperature_c >= thermal.derating_start_c - plan.cool_margin_k
+            ):
+                _cool_down(client, thermal.derating_start_c - plan.cool_to_margin_k)
+                result.cool_downs += 1
+                client.set_speed(omega)
+                sample = _sample(client, omega, quadrant * level * torque_range)
+            result.samples.append(sample)
+            if sample.saturated:
+                break
 
 
 def _sample(client: BenchClient, omega: float, torque_nm: float) -> Sample:

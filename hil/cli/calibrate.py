@@ -9,7 +9,13 @@ import click
 from hil.bus.ports import BusConfig, open_ports
 from hil.calibration.dyno import DynoBench, spread_unit
 from hil.calibration.procedure import CalibrationReport, calibrate
-from hil.calibration.sweep import BenchClient, default_plan, with_torque_range
+from hil.calibration.sweep import (
+    BenchClient,
+    calibration_torque_range,
+    default_plan,
+    plan_length,
+    with_torque_range,
+)
 from hil.cli.motors import resolve_motor
 from motor_models.catalog import default_catalog
 from motor_models.envelope import EnvelopeParams
@@ -37,11 +43,17 @@ from motor_models.spec import load_motor_spec
     "--torque-range",
     "torque_range_nm",
     type=float,
-    help="MIT torque range the driver is set to for calibration, N·m "
-    "[default: the catalog's]; it must exceed the peak to measure the peak.",
+    help="MIT torque range the driver is set to for calibration, N·m [default: the catalog's, "
+    "or 1.5x the datasheet peak where that is more]; it must exceed the peak to measure the peak.",
 )
 @click.option(
-    "--speeds", "n_speeds", type=int, default=40, show_default=True, help="Speeds per direction."
+    "--speeds",
+    "n_speeds",
+    type=int,
+    default=40,
+    show_default=True,
+    help="Speeds per direction (a quarter on the plateau, the rest where the voltage line can "
+    "be); up to 8 more are added per direction where the line got too few samples.",
 )
 @click.option(
     "--max-speed",
@@ -95,8 +107,15 @@ def calibrate_command(
     envelope (peak, knee, no-load speed, braking limit per direction), write OUTPUT. MOTOR is a
     catalog name or a motor-spec file. Aborts (exit 1, no file) on a fault or a silent driver."""
     datasheet = resolve_motor(motor, default_catalog())
+    if torque_range_nm is None:
+        torque_range_nm = calibration_torque_range(datasheet)
     client_spec = with_torque_range(datasheet, torque_range_nm)
     plan = default_plan(client_spec, n_speeds, max_speed_rad_s)
+    click.echo(
+        f"driver MIT torque range for calibration: ±{torque_range_nm:g} N·m"
+        + (" (configure the driver to it)" if hardware else ""),
+        err=True,
+    )
     if hardware:
         config = BusConfig(kind=bus, channels={"bench": channel}).resolved(("bench",), "calibrate")
     else:
@@ -114,9 +133,7 @@ def calibrate_command(
             pump = bench.serve
             click.echo(f"emulated bench: {unit.name} with a hidden envelope", err=True)
         client = BenchClient(client_spec, can_id, ports["bench"], pump)
-        with click.progressbar(
-            length=2 * len(plan.speeds_rad_s), label="sweeping", file=sys.stderr
-        ) as bar:
+        with click.progressbar(length=plan_length(plan), label="sweeping", file=sys.stderr) as bar:
             shown = [0]
 
             def progress(done: int, total: int) -> None:
@@ -151,8 +168,9 @@ def _report(datasheet: EnvelopeParams, report: CalibrationReport) -> str:
             b, a = getattr(before, attribute), getattr(after, attribute)
             lines.append(f"{name:<12}{label:<22}{b:>11.2f}{a:>11.2f}{100 * (a / b - 1):>8.1f}%")
     sweep = report.sweep
+    refined = f" ({sweep.refined} added on the voltage line)" if sweep.refined else ""
     lines.append(
         f"fit RMS error {report.fit.rms_error_nm:.3f} N·m over {report.fit.samples_used} "
-        f"saturated samples; {sweep.commands} commands; {sweep.cool_downs} cool-downs"
+        f"saturated samples{refined}; {sweep.commands} commands; {sweep.cool_downs} cool-downs"
     )
     return "\n".join(lines)

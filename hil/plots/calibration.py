@@ -1,4 +1,5 @@
-"""Calibration plot: the sweep's samples against the fitted and the datasheet envelopes."""
+"""Calibration plot: the sweep's samples against the fitted and the datasheet envelopes (the
+datasheet's only, when the fit failed)."""
 
 from collections.abc import Sequence
 from pathlib import Path
@@ -20,7 +21,7 @@ def _bounds(params: EnvelopeParams, omega: np.ndarray) -> np.ndarray:
 
 def plot_calibration(
     samples: Sequence[Sample],
-    fitted: EnvelopeParams,
+    fitted: EnvelopeParams | None,
     datasheet: EnvelopeParams,
     title: str,
     path: Path,
@@ -28,7 +29,8 @@ def plot_calibration(
     top = 1.05 * max(abs(s.speed_rad_s) for s in samples)
     omega = np.linspace(-top, top, 801)
     fig, ax = plt.subplots(figsize=(8, 5.5), dpi=110)
-    for params, style, label in ((datasheet, "--", "datasheet"), (fitted, "-", "fitted")):
+    curves = [(datasheet, "--", "datasheet")] + ([(fitted, "-", "fitted")] if fitted else [])
+    for params, style, label in curves:
         bounds = _bounds(params, omega)
         color = "tab:orange" if label == "datasheet" else "tab:blue"
         ax.plot(omega, bounds[:, 1], style, color=color, label=label)
