@@ -34,20 +34,24 @@ Each step lasts T (single support only). With s = (t − t_step)/T:
 
 from collections.abc import Mapping
 from dataclasses import dataclass, field
-from typing import Literal
+from typing import Annotated, Literal
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import BaseModel, Field
 
 from controller.hlip import Hlip
 from controller.robot_model import ModelTerms
 from controller.trajectories import Bezier, Desired, constant
+from motor_models.config_io import STRICT
+
+Pole = Annotated[float, Field(gt=-1.0, lt=1.0)]
+"""A discrete-time pole of the step-to-step loop, |z| < 1."""
 
 
 class GaitParams(BaseModel):
     """Gait settings (validated; part of an experiment file)."""
 
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    model_config = STRICT
 
     com_height_m: float = Field(0.64, gt=0.2, lt=1.5)
     torso_pitch_rad: float = Field(0.22, ge=-0.5, le=0.5)
@@ -60,7 +64,8 @@ class GaitParams(BaseModel):
     acceleration_m_s2: float = Field(0.5, gt=0.0, description="limit on the commanded speed")
     touchdown_guard: float = Field(0.7, gt=0.0, lt=1.0)
     max_step_fraction: float = Field(1.2, ge=1.0, le=2.0)
-    step_to_step_poles: tuple[float, float] = (0.12, 0.12)
+    step_to_step_poles: tuple[Pole, Pole] = (0.12, 0.12)
+    """Eigenvalues of the H-LIP step-to-step closed loop: inside the unit circle (stable)."""
     speed_integral_gain: float = Field(0.4, ge=0.0, le=2.0)
     speed_correction_limit_m_s: float = Field(0.7, ge=0.0)
     lip_point: Literal["torso", "com"] = "torso"

@@ -20,14 +20,14 @@ import sysconfig
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
-from pydantic import BaseModel, ConfigDict, Field, model_validator
+from pydantic import BaseModel, Field, model_validator
 
-from motor_models.config_io import read_yaml, validate
+from motor_models.config_io import STRICT, read_yaml, validate
 from motor_models.errors import ConfigError
 
 
 class RobotDescription(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    model_config = STRICT
 
     name: str = Field(min_length=1)
     parameter_set: str = ""

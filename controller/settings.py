@@ -9,19 +9,23 @@
 walking controller's. Unknown keys are errors.
 """
 
-from typing import Literal
+from typing import Annotated, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, model_validator
+from pydantic import BaseModel, Field, model_validator
+
+from motor_models.config_io import STRICT
 
 BackendName = Literal["daqp", "osqp", "proxqp", "qpoases"]
-Gains = float | tuple[float, ...]
+Gain = Annotated[float, Field(ge=0)]
+"""A feedback gain: finite (the settings models refuse NaN and inf) and ≥ 0."""
+Gains = Gain | tuple[Gain, ...]
 """One gain for every output row, or one per row."""
 WALKING_OUTPUT_NAMES = ("com_height", "torso_pitch", "swing_foot_x", "swing_foot_z")
 """The walking controller's output rows, all relative degree 2, in the order of its gains."""
 
 
 class _Settings(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    model_config = STRICT
 
 
 class OsqpSettings(_Settings):

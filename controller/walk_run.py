@@ -7,26 +7,31 @@ from typing import Any, Literal
 
 import numpy as np
 from numpy.typing import NDArray
-from pydantic import BaseModel, ConfigDict, Field, model_validator
+from pydantic import BaseModel, Field, model_validator
 
 from controller.gait import GaitParams, StepEvent
 from controller.settings import ControllerSettings
 from controller.walking import OUTPUT_NAMES
+from motor_models.config_io import STRICT
 
 FloatArray = NDArray[np.float64]
 
 
+MAX_DURATION_S = 86_400.0
+"""The longest run an experiment may ask for (a day): every tick's record is kept in memory."""
+
+
 class Push(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    model_config = STRICT
     time_s: float = Field(ge=0)
     force_n: float
-    """Horizontal, +x forward."""
+    """Horizontal, +x forward (finite, like every number of a settings file)."""
     duration_s: float = Field(0.1, gt=0)
     body: str = "torso"
 
 
 class SpeedStep(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    model_config = STRICT
     time_s: float = Field(ge=0)
     speed_m_s: float = Field(ge=-1.5, le=1.5)
 
@@ -34,11 +39,11 @@ class SpeedStep(BaseModel):
 class WalkConfig(BaseModel):
     """One walking run (the part of an experiment file the direct loop needs)."""
 
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    model_config = STRICT
 
     controller: Literal["clf", "tsc"] = "tsc"
     speed_m_s: float = Field(0.5, ge=-1.5, le=1.5)
-    duration_s: float = Field(10.0, gt=0)
+    duration_s: float = Field(10.0, gt=0, le=MAX_DURATION_S)
     hold_s: float = Field(0.3, ge=0)
     dt_s: float = Field(0.001, gt=0, le=0.005)
     gait: GaitParams = GaitParams()
@@ -47,8 +52,9 @@ class WalkConfig(BaseModel):
     pushes: list[Push] = Field(default_factory=list)
     speed_profile: list[SpeedStep] = Field(default_factory=list)
     """Target-speed changes after the start; before the first, `speed_m_s`."""
-    standby_kp_nm_per_rad: float = 400.0
-    standby_kd_nm_s_per_rad: float = 40.0
+    standby_kp_nm_per_rad: float = Field(400.0, ge=0)
+    """The standby PD's stiffness (≥ 0: a negative gain is positive feedback)."""
+    standby_kd_nm_s_per_rad: float = Field(40.0, ge=0)
 
     @model_validator(mode="after")
     def _profile_in_time_order(self) -> "WalkConfig":

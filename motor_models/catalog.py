@@ -40,7 +40,7 @@ class Catalog(Mapping[str, MotorSpec]):
 
 
 class _CatalogDocument(BaseModel):
-    model_config = ConfigDict(extra="forbid")
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
     motors: list[MotorSpec]
 
 

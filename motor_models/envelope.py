@@ -24,7 +24,9 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from pydantic import BaseModel, ConfigDict, Field, model_validator
+from pydantic import BaseModel, Field, model_validator
+
+from motor_models.config_io import STRICT
 
 FloatArray = NDArray[np.float64]
 
@@ -32,7 +34,7 @@ FloatArray = NDArray[np.float64]
 class DirectionParams(BaseModel):
     """The envelope for one direction of rotation: its motoring and its braking quadrant."""
 
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    model_config = STRICT
 
     peak_torque_nm: float = Field(gt=0, description="current-limited torque below the knee")
     knee_speed_rad_s: float = Field(gt=0, description="speed where the voltage line meets the peak")
@@ -64,7 +66,7 @@ class EnvelopeParams(BaseModel):
     envelope is symmetric and `positive` is mirrored. A calibration writes the same schema.
     """
 
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    model_config = STRICT
 
     positive: DirectionParams
     negative: DirectionParams | None = None

@@ -7,15 +7,15 @@ Catalog entries and calibration files are both `MotorSpec` documents; a calibrat
 from pathlib import Path
 from typing import Annotated, Literal
 
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import BaseModel, Field
 
-from motor_models.config_io import load_model
+from motor_models.config_io import STRICT, load_model
 from motor_models.envelope import EnvelopeParams
 from motor_models.thermal import ThermalParams
 
 
 class _Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    model_config = STRICT
 
 
 class MitProtocol(_Strict):

@@ -16,7 +16,9 @@ from collections.abc import Sequence
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from pydantic import BaseModel, ConfigDict, Field, model_validator
+from pydantic import BaseModel, Field, model_validator
+
+from motor_models.config_io import STRICT
 
 FloatArray = NDArray[np.float64]
 
@@ -24,7 +26,7 @@ FloatArray = NDArray[np.float64]
 class ThermalParams(BaseModel):
     """Thermal parameters of one motor, referred to the joint."""
 
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    model_config = STRICT
 
     winding_resistance_ohm: float = Field(gt=0)
     torque_constant_nm_per_a: float = Field(gt=0, description="joint-side torque per ampere")

@@ -18,7 +18,7 @@ from dataclasses import dataclass
 from typing import Any, Literal
 
 import can
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import BaseModel, Field
 
 from hil.bus.timing.clock import Clock
 from hil.bus.timing.faults import Faults
@@ -26,6 +26,7 @@ from hil.bus.timing.medium import to_message
 from hil.bus.timing.timed_bus import DEFAULT_TX_QUEUE_FRAMES, TimedBus
 from hil.errors import BusError
 from hil.ports import free_udp_port
+from motor_models.config_io import STRICT
 from motor_models.frames import CanFrame
 
 BusKind = Literal["virtual", "udp_multicast", "socketcan"]
@@ -41,7 +42,7 @@ class BusTiming(BaseModel):
     """A real bus's timing over the chosen transport (`hil.bus.timing`): frames take their
     exact length at this bitrate, queue, and meet in arbitration."""
 
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    model_config = STRICT
 
     bitrate: int = Field(1_000_000, gt=0, le=1_000_000)
     """Nominal bitrate, bit/s (classical CAN tops out at 1 Mbit/s)."""
@@ -54,7 +55,7 @@ class BusTiming(BaseModel):
 class BusConfig(BaseModel):
     """Which python-can interface carries the logical buses, and on which channels."""
 
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    model_config = STRICT
 
     kind: BusKind = "virtual"
     channels: dict[str, str] = Field(default_factory=dict)

@@ -12,6 +12,7 @@ import yaml
 
 from hil.calibration.fit import Fit, fit_envelope
 from hil.calibration.sweep import BenchClient, SweepPlan, SweepResult, run_sweep
+from motor_models.config_io import check_writable
 from motor_models.spec import Calibration, MotorSpec, load_motor_spec
 
 
@@ -67,7 +68,11 @@ def calibrate(
     plot_path: Path | None = None,
     progress: Callable[[int, int], None] | None = None,
 ) -> CalibrationReport:
-    """`datasheet`: what the tool knows of the motor (initial guesses, continuous torque)."""
+    """`datasheet`: what the tool knows of the motor (initial guesses, continuous torque).
+    `path` and `plot_path` are checked writable before the sweep starts."""
+    check_writable(path, "path")
+    if plot_path is not None:
+        check_writable(plot_path, "plot_path")
     sweep = run_sweep(client, plan, progress)
     fit = fit_envelope(
         sweep.samples, datasheet.envelope.continuous_torque_nm, client.codec.ranges.torque_max_nm

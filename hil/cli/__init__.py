@@ -1,5 +1,7 @@
 """The `hil` command. Library errors (HilError) become a one-line message and exit code 1."""
 
+from collections.abc import Sequence
+
 import click
 
 from hil.cli.calibrate import calibrate_command
@@ -25,10 +27,10 @@ cli.add_command(calibrate_command)
 cli.add_command(walk)
 
 
-def main() -> None:
-    """Console-script entry point."""
+def main(args: Sequence[str] | None = None) -> None:
+    """Console-script entry point (`args`: the command line after `hil`; default sys.argv)."""
     try:
-        cli(standalone_mode=False)
+        cli(args=args, standalone_mode=False)
     except click.exceptions.Abort:
         click.echo("aborted", err=True)
         raise SystemExit(130) from None

@@ -1,6 +1,7 @@
 """`hil calibrate MOTOR`: identify one motor's torque-speed envelope over CAN and write a
 calibration file the wiring can point a joint at."""
 
+import math
 import sys
 from pathlib import Path
 
@@ -12,7 +13,10 @@ from hil.calibration.procedure import CalibrationReport, calibrate
 from hil.calibration.sweep import BenchClient, default_plan, with_torque_range
 from hil.cli.motors import resolve_motor
 from motor_models.catalog import default_catalog
+from motor_models.config_io import check_writable
 from motor_models.envelope import EnvelopeParams
+from motor_models.errors import ConfigError
+from motor_models.frames import STANDARD_ID_MAX
 from motor_models.spec import load_motor_spec
 
 
@@ -94,6 +98,10 @@ def calibrate_command(
     """Sweep speeds (held by a dynamometer) and torques in all four quadrants over CAN, fit the
     envelope (peak, knee, no-load speed, braking limit per direction), write OUTPUT. MOTOR is a
     catalog name or a motor-spec file. Aborts (exit 1, no file) on a fault or a silent driver."""
+    check_writable(output, "--output")
+    if plot_path is not None:
+        check_writable(plot_path, "--plot")
+    _check_numbers(can_id, n_speeds, torque_range_nm, max_speed_rad_s)
     datasheet = resolve_motor(motor, default_catalog())
     client_spec = with_torque_range(datasheet, torque_range_nm)
     plan = default_plan(client_spec, n_speeds, max_speed_rad_s)
@@ -131,6 +139,22 @@ def calibrate_command(
     click.echo(f"wrote {report.path}")
     if report.plot is not None:
         click.echo(f"wrote {report.plot}")
+
+
+def _check_numbers(
+    can_id: int, n_speeds: int, torque_range_nm: float | None, max_speed_rad_s: float | None
+) -> None:
+    """The numeric options, before anything opens: one line per problem."""
+    problems = []
+    if not 1 <= can_id <= STANDARD_ID_MAX:
+        problems.append(f"--can-id: {can_id} is not an 11-bit CAN id (1-{STANDARD_ID_MAX})")
+    if n_speeds < 2:
+        problems.append(f"--speeds: {n_speeds}: at least 2 speeds per direction")
+    for option, value in (("--torque-range", torque_range_nm), ("--max-speed", max_speed_rad_s)):
+        if value is not None and not (math.isfinite(value) and value > 0):
+            problems.append(f"{option}: {value} is not a finite number > 0")
+    if problems:
+        raise ConfigError("\n".join(problems))
 
 
 def _noop() -> None:

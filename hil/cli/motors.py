@@ -22,8 +22,9 @@ def _catalog(path: Path | None) -> Catalog:
 
 
 def resolve_motor(reference: str, catalog: Catalog) -> MotorSpec:
-    """A catalog name, or the path of a motor spec / calibration file (*.yaml)."""
-    if reference.endswith((".yaml", ".yml")):
+    """A catalog name, or the path of a motor spec / calibration file (*.yaml, or any path
+    with a folder in it)."""
+    if reference.endswith((".yaml", ".yml")) or "/" in reference:
         return load_motor_spec(Path(reference))
     return catalog[reference]
 

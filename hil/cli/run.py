@@ -1,11 +1,11 @@
 """`hil run`: the main job. The walker walks while its controller sees it only through CAN."""
 
+import os
 import sys
 from collections.abc import Mapping
 from pathlib import Path
 
 import click
-import yaml
 
 from hil.bus.ports import BusConfig, BusTiming
 from hil.bus.timing.faults import Faults
@@ -13,7 +13,8 @@ from hil.cli.summary import comparison_rows, format_table, outcome, summary_rows
 from hil.config.experiment import Experiment, load_experiment
 from hil.rig.direct import run_direct
 from hil.runtime.launch import HilSession
-from motor_models.config_io import load_model, validate
+from motor_models.config_io import check_writable, load_model, parse_yaml, validate
+from motor_models.errors import ConfigError
 
 
 @click.command("run")
@@ -95,6 +96,9 @@ def run(
     experiment = _with_bus_physics(experiment, bitrate, faults_spec)
     if bus_plot is not None and experiment.bus.timing is None:
         raise click.BadParameter("needs a timed bus: give --bitrate", param_hint="--bus-plot")
+    for option, path in (("--can-log", can_log), ("--record", record), ("--bus-plot", bus_plot)):
+        if path is not None:
+            check_writable(path, option)
     session = HilSession(experiment, can_log=str(can_log) if can_log else None, record=record)
     click.echo(
         f"run: {session.run_id}, bus: {session.bus.kind} "
@@ -154,17 +158,26 @@ def _with_bus_physics(
         timing = experiment.bus.timing or BusTiming()
         data["bus"]["timing"] = timing.model_copy(update={"bitrate": bitrate}).model_dump()
     if faults_spec is not None:
-        if Path(faults_spec).is_file():
+        if Path(faults_spec).is_file() or _names_a_file(faults_spec):
             data["faults"] = load_model(Faults, Path(faults_spec)).model_dump()
         else:
             try:
-                parsed = yaml.safe_load(faults_spec)
-            except yaml.YAMLError as exc:
+                parsed = parse_yaml(faults_spec, "--faults")
+            except ConfigError as exc:
                 raise click.BadParameter(
                     f"not a file, nor YAML: {exc}", param_hint="--faults"
                 ) from exc
             data["faults"] = validate(Faults, parsed, "--faults").model_dump()
     return validate(Experiment, data, "hil run options")
+
+
+def _names_a_file(spec: str) -> bool:
+    """`--faults` text that is meant as a file (a .yaml or .yml name, or a path with a
+    separator) rather than inline YAML: a missing one is "no such file", not a YAML error."""
+    text = spec.strip()
+    if text.startswith(("{", "[")) or "\n" in text:
+        return False
+    return text.endswith((".yaml", ".yml")) or "/" in text or os.sep in text
 
 
 def _with_options(

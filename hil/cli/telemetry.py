@@ -8,15 +8,30 @@ from pathlib import Path
 import click
 import numpy as np
 
+from hil.telemetry.config import check_endpoint
 from hil.telemetry.record import read_recording, record
 from hil.telemetry.schema import to_json_values
 from hil.telemetry.subscribe import Subscription
+
+
+def _endpoints(
+    _ctx: click.Context, _param: click.Parameter, values: tuple[str, ...]
+) -> tuple[str, ...]:
+    """Each --connect checked as an endpoint (PROTOCOL/HOST:PORT) before any session opens."""
+    for value in values:
+        try:
+            check_endpoint(value)
+        except ValueError as exc:
+            raise click.BadParameter(str(exc)) from None
+    return values
+
 
 _connect = click.option(
     "--connect",
     "connect",
     multiple=True,
     required=True,
+    callback=_endpoints,
     help="Zenoh endpoint of a node or router (repeatable); `hil run` prints its nodes' "
     "endpoints when it starts.",
 )

@@ -19,7 +19,7 @@ faults:                                # needs bus.timing for bus and node fault
 from pathlib import Path
 from typing import Literal
 
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import BaseModel, Field
 
 import configs
 from controller.walk_run import WalkConfig
@@ -28,7 +28,7 @@ from hil.bus.timing.faults import ALL_BUSES, Faults
 from hil.config.wiring import WiredJoint, Wiring, load_wiring
 from hil.robot.link_health import DEFAULT_STALE_LIMIT_S
 from hil.telemetry.config import TelemetryConfig
-from motor_models.config_io import load_model
+from motor_models.config_io import STRICT, load_model
 from motor_models.errors import ConfigError
 from motor_models.protocols.sensors import SENSOR_FRAME_IDS
 from motor_models.spec import OdriveProtocol
@@ -38,7 +38,7 @@ Mode = Literal["lockstep", "realtime"]
 
 
 class Experiment(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    model_config = STRICT
 
     wiring: Path = DEFAULT_WIRING
     mode: Mode = "lockstep"

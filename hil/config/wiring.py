@@ -12,15 +12,16 @@ Validated at load against the robot description: unknown joints, actuated joints
 unwired, duplicate ids on one bus and unknown motors are errors that name the joint.
 """
 
+import math
 from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Literal
 
-from pydantic import BaseModel, ConfigDict, Field, model_validator
+from pydantic import BaseModel, Field, model_validator
 
 from controller.robot_description import RobotDescription, load_robot_description
 from motor_models.catalog import Catalog, default_catalog
-from motor_models.config_io import load_model
+from motor_models.config_io import STRICT, load_model
 from motor_models.envelope import TorqueEnvelope
 from motor_models.errors import ConfigError, HilError
 from motor_models.joint_frame import joint_envelope
@@ -29,14 +30,15 @@ from motor_models.spec import MotorSpec, OdriveProtocol, load_motor_spec
 
 
 class JointWiring(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    model_config = STRICT
 
     motor: str | None = None
     calibration: Path | None = None
     bus: str = Field(min_length=1)
     can_id: int = Field(ge=1, le=0x7FF)
     direction: Literal[1, -1] = 1
-    zero_offset_rad: float = 0.0
+    zero_offset_rad: float = Field(0.0, ge=-math.pi, le=math.pi)
+    """θ_motor at θ_joint = 0, within ±π (`motor_models.joint_frame`)."""
 
     @model_validator(mode="after")
     def _one_motor_source(self) -> "JointWiring":
@@ -46,7 +48,7 @@ class JointWiring(BaseModel):
 
 
 class WiringFile(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    model_config = STRICT
 
     robot: Path
     joints: dict[str, JointWiring] = Field(min_length=1)

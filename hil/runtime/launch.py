@@ -33,6 +33,7 @@ from hil.runtime.loop import NodeLoop, run_loops
 from hil.runtime.node import NodeError, StopFlag
 from hil.runtime.result import HilResult
 from hil.telemetry.recorder_process import RecorderProcess
+from motor_models.config_io import check_writable
 
 IN_PROCESS_CLOSING_S = 0.05
 """One thread: the stop frames are queued before the rig looks, so its closing is short."""
@@ -153,6 +154,9 @@ class HilSession:
         """`record`: an MCAP file for the run's telemetry (needs telemetry enabled)."""
         if record is not None and not experiment.telemetry.enabled:
             raise ConfigError("recording needs telemetry: telemetry.enabled is false")
+        for option, path in (("can_log", can_log), ("record", record)):
+            if path is not None:
+                check_writable(Path(path), option)
         self.record = record
         if experiment.telemetry.enabled:  # every run its own ports, unless the file fixes them
             experiment = experiment.model_copy(

@@ -1,30 +1,74 @@
 """Where telemetry goes: Zenoh peer sessions on explicit endpoints, multicast scouting off
 (opening a session with scouting on took ~500 ms here, with it off ~1 ms)."""
 
+import ipaddress
 import json
-from typing import Literal
+import re
+from typing import Annotated, Literal
 
 import zenoh
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import AfterValidator, BaseModel, Field
 
 from hil.errors import HilError
 from hil.ports import free_tcp_ports
+from motor_models.config_io import STRICT
 
 ROLES = ("controller", "rig")
+ENDPOINT_PROTOCOLS = ("tcp", "udp", "tls", "quic", "ws")
+"""The Zenoh link protocols an endpoint `PROTOCOL/HOST:PORT` may name here."""
+_HOSTNAME = re.compile(
+    r"^(?=.{1,253}$)([A-Za-z0-9]([A-Za-z0-9-]{0,61}[A-Za-z0-9])?)(\.[A-Za-z0-9]([A-Za-z0-9-]{0,61}[A-Za-z0-9])?)*$"
+)
+
+
+def check_endpoint(endpoint: str) -> str:
+    """A Zenoh endpoint `PROTOCOL/HOST:PORT` (tcp, udp, tls, quic, ws; HOST an IPv4 address, a
+    bracketed IPv6 one or a host name; PORT 1-65535; Zenoh's `#...` options kept), checked
+    here so that a typo is an error at load, not when the nodes open their sessions."""
+    locator = endpoint.partition("#")[0]
+    protocol, slash, address = locator.partition("/")
+    if not slash or protocol not in ENDPOINT_PROTOCOLS:
+        raise ValueError(
+            f"endpoint {endpoint!r}: expected PROTOCOL/HOST:PORT, PROTOCOL one of "
+            f"{', '.join(ENDPOINT_PROTOCOLS)} (e.g. tcp/127.0.0.1:7447)"
+        )
+    host, colon, port = address.rpartition(":")
+    if not colon or not host:
+        raise ValueError(f"endpoint {endpoint!r}: expected HOST:PORT after {protocol}/")
+    if not port.isdigit() or not 1 <= int(port) <= 65535:
+        raise ValueError(f"endpoint {endpoint!r}: port {port!r} is not in 1-65535")
+    if host.startswith("[") and host.endswith("]"):
+        try:
+            ipaddress.IPv6Address(host[1:-1])
+        except ValueError:
+            raise ValueError(f"endpoint {endpoint!r}: {host} is not an IPv6 address") from None
+    elif re.fullmatch(r"[0-9.]+", host):
+        try:
+            ipaddress.IPv4Address(host)
+        except ValueError:
+            raise ValueError(
+                f"endpoint {endpoint!r}: {host} is not an IPv4 address (four octets 0-255)"
+            ) from None
+    elif not _HOSTNAME.match(host):
+        raise ValueError(f"endpoint {endpoint!r}: {host!r} is not a host name or address")
+    return endpoint
+
+
+Endpoint = Annotated[str, AfterValidator(check_endpoint)]
 
 
 class TelemetryConfig(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    model_config = STRICT
 
     enabled: bool = True
     prefix: str = Field("hil", pattern=r"^[A-Za-z0-9_-]+$")
     robot: str | None = Field(None, pattern=r"^[A-Za-z0-9_-]+$")
     """The robot's key segment; default: the robot description's name."""
-    listen: dict[Literal["controller", "rig"], str] = Field(default_factory=dict)
+    listen: dict[Literal["controller", "rig"], Endpoint] = Field(default_factory=dict)
     """Endpoint each node listens on (subscribers connect here): keys `controller`, `rig`. A
     node not named listens on a free local port picked per run (`resolved`), which the run's
     banner and its nodes' info queryables say."""
-    connect: list[str] = Field(default_factory=list)
+    connect: list[Endpoint] = Field(default_factory=list)
     """Endpoints every node also connects to (a zenoh router, a recorder listening)."""
     congestion: Literal["auto", "drop", "block"] = "auto"
     """auto: block in lock-step (lose nothing; time is simulated), drop in real time (never

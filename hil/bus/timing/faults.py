@@ -4,7 +4,9 @@ every random draw comes from one generator per bus seeded from `seed` and the bu
 import zlib
 from typing import Self
 
-from pydantic import BaseModel, ConfigDict, Field, model_validator
+from pydantic import BaseModel, Field, model_validator
+
+from motor_models.config_io import STRICT
 
 ALL_BUSES = "*"
 
@@ -13,7 +15,7 @@ class BusOff(BaseModel):
     """A window in which the bus (or a node) is bus-off: nothing it queues is sent; SocketCAN
     flushes the transmit queue on bus-off, so queued frames are lost, not delayed."""
 
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    model_config = STRICT
 
     start_s: float = Field(ge=0)
     duration_s: float = Field(gt=0)
@@ -25,7 +27,7 @@ class BusOff(BaseModel):
 class LinkFaults(BaseModel):
     """What can go wrong with the frames of a bus, or of one node on it."""
 
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    model_config = STRICT
 
     drop_rate: float = Field(0.0, ge=0, le=1)
     """Fraction of frames sent on the wire but heard by no receiver (lost, e.g. RX overrun)."""
@@ -49,7 +51,7 @@ class DriverFault(BaseModel):
     """A motor driver that dies (stops answering and driving) or resets (power-on state: out
     of motor mode, answering) at a time."""
 
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    model_config = STRICT
 
     joint: str
     dead_at_s: float | None = Field(None, ge=0)
@@ -71,7 +73,7 @@ class DriverFault(BaseModel):
 class Faults(BaseModel):
     """The `faults:` section of an experiment (or `hil run --faults`)."""
 
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    model_config = STRICT
 
     seed: int = 0
     buses: dict[str, LinkFaults] = Field(default_factory=dict)
