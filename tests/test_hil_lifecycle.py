@@ -9,17 +9,20 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from controller.walk_run import WalkConfig
 from hil.bus.ports import open_ports
+from hil.cli.summary import summary_rows
 from hil.config.experiment import Experiment
 from hil.errors import PeerLost
 from hil.rig.emulator import Rig
-from hil.rig.node import RigNode
+from hil.rig.node import RigNode, RigReport
 from hil.runtime.clocks import LockstepClock
 from hil.runtime.launch import HilSession
 from hil.runtime.loop import NodeLoop
+from hil.runtime.node import LoopStats, NodeError
 from hil.runtime.result import HilResult
 
 TIMEOUT_S = 0.025  # RABBIT-HD50's command timeout (MIT firmware: 25 ms)
@@ -47,6 +50,46 @@ def _assert_drivers_zeroed(result: HilResult) -> None:
     silent_s = rig.all_zero_s - rig.last_command_s
     # the firmware checks its timeout once per 1 ms step
     assert silent_s <= TIMEOUT_S + 0.0015, f"zeroed {silent_s * 1e3:.1f} ms after the last command"
+    assert dict(summary_rows(result))["drivers zeroed"] == (
+        f"{silent_s * 1e3:.1f} ms after the last command (timeout 25 ms + one step)"
+    )
+
+
+def _rig_report(last_command_s: float | None, all_zero_s: float | None) -> RigReport:
+    empty = np.zeros(0)
+    return RigReport(
+        ticks=0,
+        time_s=empty,
+        com_x_m=empty,
+        base_x_m=empty,
+        torque_nm=empty,
+        joint_velocity_rad_s=empty,
+        fall_reason=None,
+        fall_time_s=None,
+        drivers=[],
+        unaddressed=0,
+        last_command_s=last_command_s,
+        all_zero_s=all_zero_s,
+        latency_s=empty,
+        stats=LoopStats(),
+        ports={},
+        command_timeout_s=TIMEOUT_S,
+    )
+
+
+def test_the_summary_says_when_the_drivers_zeroed_after_the_controller_died() -> None:
+    experiment = Experiment()
+    died = {"controller": NodeError("ProcessDied", "controller process died (exit code -9)")}
+
+    def rows(rig: RigReport, errors: dict[str, NodeError]) -> dict[str, str]:
+        return dict(summary_rows(HilResult(experiment, experiment.bus, rig, None, errors, 1.0)))
+
+    zeroed = rows(_rig_report(4.2, 4.227), died)["drivers zeroed"]
+    assert zeroed == "27.0 ms after the last command (timeout 25 ms + one step)  LATE"
+    zeroed = rows(_rig_report(4.2, 4.2255), died)["drivers zeroed"]
+    assert zeroed == "25.5 ms after the last command (timeout 25 ms + one step)"
+    assert "drivers zeroed" not in rows(_rig_report(4.2, 4.2255), {})  # a run that completed
+    assert "drivers zeroed" not in rows(_rig_report(4.2, None), died)  # still driving
 
 
 def test_killing_the_controller_mid_walk_lockstep() -> None:

@@ -59,6 +59,28 @@ def outcome(result: HilResult) -> str:
     return "walked"
 
 
+def drivers_zeroed(result: HilResult) -> str | None:
+    """When the controller died or stopped the run: how long after the last command frame every
+    driver's torque was zero, against the bound (the drivers' command timeout plus one plant
+    step, `docs/hil.md`); None for a run that ended otherwise, or before any command."""
+    rig = result.rig
+    if rig is None or rig.last_command_s is None or rig.all_zero_s is None:
+        return None
+    if "controller" not in result.errors and not result.stopped:
+        return None
+    silent_ms = (rig.all_zero_s - rig.last_command_s) * 1e3
+    text = f"{silent_ms:.1f} ms after the last command"
+    if rig.command_timeout_s is None:
+        return text
+    timeout_ms, step_ms = rig.command_timeout_s * 1e3, result.experiment.walk.dt_s * 1e3
+    late = "  LATE" if silent_ms > timeout_ms + step_ms + ZEROED_SLACK_MS else ""
+    return f"{text} (timeout {timeout_ms:g} ms + one step){late}"
+
+
+ZEROED_SLACK_MS = 0.5
+"""Tolerance on the zeroing bound (half a step: float rounding of the rig's tick times)."""
+
+
 def summary_rows(result: HilResult) -> list[tuple[str, str]]:
     experiment, bus = result.experiment, result.bus
     walk = experiment.walk
@@ -121,6 +143,9 @@ def summary_rows(result: HilResult) -> list[tuple[str, str]]:
                 f"faults {total('faults')}",
             )
         )
+        zeroed = drivers_zeroed(result)
+        if zeroed is not None:
+            rows.append(("drivers zeroed", zeroed))
         if experiment.mode == "realtime":
             rows.append(("latency cmd→torque", _percentiles_us(rig.latency_s)))
             rows.append(("rig step lateness", _percentiles_us(rig.stats.lateness_s)))

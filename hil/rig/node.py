@@ -154,6 +154,10 @@ class RigReport:
     ports: dict[str, dict[str, int]]
     events: list[tuple[float, str]] = field(default_factory=list)
     error: NodeError | None = None
+    command_timeout_s: float | None = None
+    """The longest command timeout of the rig's drivers: the bound on `all_zero_s -
+    last_command_s` once commands stop is this plus one plant step (the firmware checks its
+    timeout once per step)."""
 
 
 def rig_loop(
@@ -189,4 +193,5 @@ def rig_report(loop: NodeLoop) -> RigReport:
         ports=loop.port_counters(),
         events=list(rig.events),
         error=loop.error,
+        command_timeout_s=max(d.spec.protocol.command_timeout_ms for d in rig.drivers) / 1e3,
     )
