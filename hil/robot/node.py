@@ -143,17 +143,18 @@ class ControllerNode:
 
     def receive(self, bus: str, frame: FrameLike) -> None:
         """Route one received frame to its motor client or sensor decoder; never raises on bad
-        bytes (they are counted, with the last problem kept in `counters.last_error`)."""
+        bytes (they are counted, with the last problem kept in `counters.last_error`). A motor
+        has answered the tick only once its reply has decoded: a malformed one is no answer."""
         self.counters.received += 1
         for client in self._clients_on.get(bus, ()):
             if client.accepts(frame):
-                if client.answers_tick(frame):
-                    self._answered.add(id(client))
                 try:
                     state = client.handle(frame)
                 except ProtocolError as exc:
                     self._malformed(f"{bus}: reply for {client.joint.joint}: {exc}")
                     return
+                if client.answers_tick(frame):
+                    self._answered.add(id(client))
                 if state is not None and state.error is not None:
                     self.counters.driver_faults += 1
                     self.counters.last_error = f"{client.joint.joint}: driver fault {state.error}"

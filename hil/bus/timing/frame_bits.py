@@ -15,7 +15,12 @@ bitrate (the switch is placed on bit boundaries: a sub-bit approximation of the 
 from dataclasses import dataclass
 from functools import lru_cache
 
-from motor_models.frames import FrameLike
+from motor_models.errors import ProtocolError
+from motor_models.frames import CLASSIC_MAX_DLC, STANDARD_ID_MAX, FrameLike
+
+EXTENDED_ID_MAX = 0x1FFFFFFF
+CLASSIC_DLC_MAX = 15
+"""A classic DLC field has 4 bits (9 to 15 mean 8 bytes, as in a remote frame's request)."""
 
 CRC15_POLY = 0x4599
 CLOSING_BITS = 13
@@ -85,7 +90,7 @@ def fd_dlc(length: int) -> int:
     for dlc, size in enumerate(FD_LENGTHS):
         if length <= size:
             return dlc
-    raise ValueError(f"CAN FD payload of {length} bytes: at most 64")
+    raise ProtocolError(f"CAN FD payload of {length} bytes: at most 64")
 
 
 @lru_cache(maxsize=8192)
@@ -120,11 +125,24 @@ def _fd(can_id: int, extended: bool, brs: bool, data: bytes) -> FrameBits:
 
 def frame_bits(frame: FrameLike) -> FrameBits:
     """The frame's exact length (an FD frame's `bitrate_switch`, python-can's BRS flag, puts
-    its data phase at the data bitrate)."""
+    its data phase at the data bitrate). A frame no bus could carry (an id beyond its 11 or 29
+    bits, a classic payload over 8 bytes or DLC over 15, an FD payload over 64 bytes, an FD
+    remote frame) is a ProtocolError naming what is wrong."""
     data = bytes(frame.data)
+    can_id, extended = frame.arbitration_id, frame.is_extended_id
+    id_max = EXTENDED_ID_MAX if extended else STANDARD_ID_MAX
+    if not 0 <= can_id <= id_max:
+        kind = "29-bit" if extended else "11-bit"
+        raise ProtocolError(f"CAN id {can_id:#x} does not fit {kind} ({id_max:#x} at most)")
     if frame.is_fd:
+        if frame.is_remote_frame:
+            raise ProtocolError("a CAN FD frame cannot be a remote frame")
         brs = bool(getattr(frame, "bitrate_switch", False))
-        return _fd(frame.arbitration_id, frame.is_extended_id, brs, data)
+        return _fd(can_id, extended, brs, data)
+    if len(data) > CLASSIC_MAX_DLC:
+        raise ProtocolError(f"classic CAN payload of {len(data)} bytes: at most 8")
     dlc = getattr(frame, "dlc", None)
     dlc = len(data) if dlc is None or not frame.is_remote_frame else dlc
-    return _classic(frame.arbitration_id, frame.is_extended_id, frame.is_remote_frame, dlc, data)
+    if not 0 <= dlc <= CLASSIC_DLC_MAX:
+        raise ProtocolError(f"classic CAN DLC {dlc}: 0 to {CLASSIC_DLC_MAX}")
+    return _classic(can_id, extended, frame.is_remote_frame, dlc, data)

@@ -29,6 +29,7 @@ from hil.bus.timing.clock import WALL_CLOCK, Clock, SimClock
 from hil.bus.timing.faults import LinkFaults
 from hil.bus.timing.load import BusLoad, bus_load
 from hil.bus.timing.medium import BusStats, Endpoint, Medium, to_message
+from motor_models.errors import ProtocolError
 
 DEFAULT_TX_QUEUE_FRAMES = 64
 """Transmit queue per node; a send beyond it is dropped and counted (`tx_overflow`)."""
@@ -102,7 +103,11 @@ class _SharedMedium:
             if message is None or message.channel == self.tag:
                 continue
             with self.medium.lock:
-                self.medium.foreign(message, self.settings.clock.now_s())
+                try:
+                    self.medium.foreign(message, self.settings.clock.now_s())
+                except ProtocolError as exc:  # a frame no bus carries: counted, not fatal
+                    self.medium.stats.transport_errors += 1
+                    self.medium.stats.last_transport_error = str(exc)
 
     def close(self) -> None:
         self._running = False
