@@ -9,17 +9,38 @@
 walking controller's. Unknown keys are errors.
 """
 
+import math
 from typing import Annotated, Literal
 
-from pydantic import BaseModel, Field, model_validator
+from pydantic import BaseModel, BeforeValidator, Field, model_validator
 
 from motor_models.config_io import STRICT
 
 BackendName = Literal["daqp", "osqp", "proxqp", "qpoases"]
-Gain = Annotated[float, Field(ge=0)]
-"""A feedback gain: finite (the settings models refuse NaN and inf) and ≥ 0."""
-Gains = Gain | tuple[Gain, ...]
-"""One gain for every output row, or one per row."""
+
+
+def _gains(value: object) -> float | tuple[float, ...]:
+    """One number, or a list of them; each finite and ≥ 0 (one message, not one per union
+    branch)."""
+    scalar = isinstance(value, int | float) and not isinstance(value, bool)
+    if not scalar and not isinstance(value, list | tuple):
+        raise ValueError(f"expected a gain or a list of gains, got {value!r}")
+    items = [value] if scalar else list(value)  # type: ignore[call-overload]
+    gains = []
+    for i, gain in enumerate(items):
+        at = "" if scalar else f" (row {i})"
+        if isinstance(gain, bool) or not isinstance(gain, int | float):
+            raise ValueError(f"gain{at} {gain!r} is not a number")
+        if not math.isfinite(gain):
+            raise ValueError(f"gain{at} {gain} is not finite")
+        if gain < 0:
+            raise ValueError(f"gain{at} {gain} is negative: gains are ≥ 0")
+        gains.append(float(gain))
+    return gains[0] if scalar else tuple(gains)
+
+
+Gains = Annotated[float | tuple[float, ...], BeforeValidator(_gains)]
+"""One gain for every output row, or one per row; finite and ≥ 0."""
 WALKING_OUTPUT_NAMES = ("com_height", "torso_pitch", "swing_foot_x", "swing_foot_z")
 """The walking controller's output rows, all relative degree 2, in the order of its gains."""
 
