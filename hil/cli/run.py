@@ -59,8 +59,9 @@ from motor_models.errors import ConfigError
     "--faults",
     "faults_spec",
     metavar="FILE|YAML",
-    help="Fault injection (the experiment's faults: section), as a YAML file or inline, e.g. "
-    "'{seed: 1, buses: {\"*\": {drop_rate: 0.01}}}'. Bus faults need a timed bus (--bitrate).",
+    help="Fault injection (the experiment's faults: section), as a YAML file (a name ending "
+    ".yaml/.yml or with a /) or inline, e.g. '{seed: 1, buses: {\"*\": {drop_rate: 0.01}}}'. "
+    "Bus faults need a timed bus (--bitrate).",
 )
 @click.option(
     "--bus-plot",
