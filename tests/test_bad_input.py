@@ -236,6 +236,24 @@ CASES: list[tuple[str, dict[str, str], list[str], str]] = [
         ["run", "--bitrate", "1000000", "--bus-plot", "/proc/x.png"],
         "--bus-plot: cannot write /proc/x.png",
     ),
+    (
+        "walk --duration inf",
+        {},
+        ["walk", "--duration", "inf"],
+        "hil walk options: duration_s: Input should be a finite number",
+    ),
+    (
+        "walk --push nan",
+        {},
+        ["walk", "--push", "1:nan"],
+        "hil walk options: pushes.0.force_n: Input should be a finite number",
+    ),
+    (
+        "motors show --temperature-c nan",
+        {},
+        ["motors", "show", "AK80-9", "--temperature-c", "nan"],
+        "--temperature-c: nan is not a finite number",
+    ),
     # --- wiring files -----------------------------------------------------------------------
     (
         "zero offset nan",

@@ -1,11 +1,13 @@
 """`hil motors ...`: browse the motor catalog, print and plot torque-speed envelopes."""
 
+import math
 from pathlib import Path
 
 import click
 
 from motor_models.catalog import Catalog, default_catalog, load_catalog
 from motor_models.envelope import TorqueEnvelope
+from motor_models.errors import ConfigError
 from motor_models.spec import MotorSpec, load_motor_spec
 from motor_models.thermal import derating
 
@@ -68,6 +70,8 @@ def show_motor(
     envelope = TorqueEnvelope([spec.envelope])
     scale = None
     if temperature_c is not None:
+        if not math.isfinite(temperature_c):
+            raise ConfigError(f"--temperature-c: {temperature_c} is not a finite number")
         if spec.thermal is None:
             raise click.BadParameter(
                 f"{spec.name} has no thermal model", param_hint="--temperature-c"

@@ -7,17 +7,19 @@ import click
 import numpy as np
 
 import configs
-from controller.walk_run import Push, WalkConfig, WalkLog
+from controller.walk_run import WalkConfig, WalkLog
 from hil.config.wiring import load_wiring
 from hil.rig.direct import run_direct
+from motor_models.config_io import validate
 
 DEFAULT_WIRING = configs.path("robots/rabbit/wiring.yaml")
 
 
-def _parse_push(text: str) -> Push:
+def _parse_push(text: str) -> dict[str, float]:
+    """`TIME_S:FORCE_N` as a push's fields (validated with the rest of the options)."""
     try:
         at, force = text.split(":")
-        return Push(time_s=float(at), force_n=float(force))
+        return {"time_s": float(at), "force_n": float(force)}
     except ValueError as exc:
         raise click.BadParameter(f"{text!r}: expected TIME_S:FORCE_N, e.g. 5.2:80") from exc
 
@@ -73,13 +75,14 @@ def walk(
     wiring_path: Path,
 ) -> None:
     """Walk the five-link walker in simulation, controller reading MuJoCo directly."""
+    options = {
+        "controller": controller,
+        "speed_m_s": speed_m_s,
+        "duration_s": duration_s,
+        "pushes": [_parse_push(p) for p in pushes],
+    }
+    config = validate(WalkConfig, options, "hil walk options")
     wiring = load_wiring(wiring_path)
-    config = WalkConfig(
-        controller=controller,
-        speed_m_s=speed_m_s,
-        duration_s=duration_s,
-        pushes=[_parse_push(p) for p in pushes],
-    )
     with click.progressbar(length=100, label="simulating", file=sys.stderr) as bar:
         last = [0]
 
