@@ -5,6 +5,7 @@ undecodable payloads are counted and reported once per key; a subscriber started
 node listens joins at once."""
 
 import json
+import select
 import signal
 import socket
 import subprocess
@@ -66,6 +67,41 @@ def _subscriber(command: str, experiment: Experiment, *args: str) -> subprocess.
         stderr=subprocess.PIPE,
         text=True,
     )
+
+
+class _Reader:
+    """A thread that reads a process's stdout to its end."""
+
+    def __init__(self, process: subprocess.Popen[str]) -> None:
+        self.process = process
+        self.lines: list[str] = []
+        self.thread = threading.Thread(target=self._read, daemon=True)
+        self.thread.start()
+
+    def _read(self) -> None:
+        assert self.process.stdout is not None
+        for line in self.process.stdout:
+            self.lines.append(line)
+
+    def text(self, timeout_s: float) -> str:
+        self.process.wait(timeout=timeout_s)
+        self.thread.join(timeout_s)
+        return "".join(self.lines)
+
+
+def _await_line(process: subprocess.Popen[str], start: str, timeout_s: float) -> None:
+    """Read the process's stderr until a line starting with `start` (the rest stays unread)."""
+    assert process.stderr is not None
+    deadline = time.monotonic() + timeout_s
+    while True:
+        remaining = deadline - time.monotonic()
+        assert remaining > 0, f"no line {start!r} on stderr within {timeout_s:g} s"
+        ready, _, _ = select.select([process.stderr], [], [], remaining)
+        if ready:
+            line = process.stderr.readline()
+            assert line, f"stderr closed before {start!r} (exit {process.poll()})"
+            if line.startswith(start):
+                return
 
 
 def test_recorder_receives_every_message_of_a_lockstep_run(tmp_path: Path) -> None:
@@ -211,15 +247,21 @@ def test_undecodable_payloads_are_counted_and_reported_once_per_key() -> None:
 
 
 def test_echo_stats_and_live_view_follow_a_run() -> None:
-    experiment = _experiment(2.0, wait_for_subscribers_s=60.0)  # until the subscribers joined
+    experiment = _experiment(2.0, wait_for_subscribers_s=60.0)  # until a subscriber joined
     port = str(_free_port())
     followers = {
-        "echo": _subscriber("echo", experiment, "--key", "hil/*/gait/**", "--duration", "14"),
-        "stats": _subscriber("stats", experiment, "--duration", "14"),
-        "live": _subscriber("live", experiment, "--port", port, "--duration", "14"),
+        "echo": _subscriber("echo", experiment, "--key", "hil/*/gait/**", "--duration", "600"),
+        "stats": _subscriber("stats", experiment, "--duration", "600"),
+        "live": _subscriber("live", experiment, "--port", port, "--duration", "600"),
     }
+    for follower in followers.values():  # each has started and declared its subscription
+        _await_line(follower, "subscribed to ", timeout_s=120.0)
+    # their output is read while the run goes on: a full pipe would stall a follower
+    readers = {name: _Reader(p) for name, p in followers.items()}
     assert HilSession(experiment).run().ok
-    out = {name: p.communicate(timeout=60)[0] for name, p in followers.items()}
+    for follower in followers.values():  # the run is over: Ctrl-C, and each prints its end
+        follower.send_signal(signal.SIGINT)
+    out = {name: reader.text(timeout_s=60) for name, reader in readers.items()}
     gait_lines = [line for line in out["echo"].splitlines() if line.startswith("hil/rabbit/gait")]
     assert len(gait_lines) > 1000 and "'stance':" in gait_lines[-1]
     assert all("/joints/" not in line for line in out["echo"].splitlines())

@@ -47,6 +47,11 @@ def telemetry() -> None:
     """Subscribers to a run's telemetry (Zenoh)."""
 
 
+def _subscribed(key: str, connect: tuple[str, ...]) -> None:
+    """Say on stderr that the subscription is declared (a script can wait for the line)."""
+    click.echo(f"subscribed to {key} via {', '.join(connect)}", err=True)
+
+
 def _until(duration_s: float | None) -> float:
     return time.monotonic() + duration_s if duration_s is not None else float("inf")
 
@@ -58,6 +63,7 @@ def _until(duration_s: float | None) -> float:
 def echo(connect: tuple[str, ...], key: str, duration_s: float | None) -> None:
     """Print every message, decoded, one line each."""
     subscription = Subscription(list(connect), key)
+    _subscribed(key, connect)
     end = _until(duration_s)
     try:
         while time.monotonic() < end:
@@ -79,6 +85,7 @@ def echo(connect: tuple[str, ...], key: str, duration_s: float | None) -> None:
 def stats(connect: tuple[str, ...], key: str, duration_s: float | None) -> None:
     """Per key: messages, rate, sequence gaps, latency (printed at the end)."""
     subscription = Subscription(list(connect), key, count_missed_start=False)
+    _subscribed(key, connect)
     end = _until(duration_s)
     try:
         while time.monotonic() < end:
@@ -114,6 +121,7 @@ def record_command(
 ) -> None:
     """Record to an MCAP file (Foxglove opens it) until Ctrl-C or --duration."""
     subscription = Subscription(list(connect), key)
+    _subscribed(key, connect)
     end = _until(duration_s)
     try:
         recorder = record(path, subscription, lambda: time.monotonic() >= end)
@@ -208,6 +216,8 @@ def live(connect: tuple[str, ...], key: str, duration_s: float | None, port: int
     from hil.telemetry.schema import json_schema
 
     subscription = Subscription(list(connect), key)
+
+    _subscribed(key, connect)
     server = foxglove.start_server(name="qp-hil", port=port)
     click.echo(f"Foxglove WebSocket server on ws://127.0.0.1:{server.port}", err=True)
     channels: dict[str, foxglove.Channel] = {}
