@@ -100,9 +100,6 @@ class LockstepClock(Clock):
 
     def close(self, loops: list[NodeLoop]) -> None:
         super().close(loops)
-        for loop in loops:
-            if loop.log is not None:
-                loop.log.close()
         for loop in (loop for loop in loops if loop.node.serves):
             deadline = time.perf_counter() + self.closing_wait_s
             while not loop.node.quiescent and time.perf_counter() < deadline:

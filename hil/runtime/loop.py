@@ -136,7 +136,8 @@ class NodeLoop:
         return {name: asdict(p.counters) for name, p in self.ports.items()}
 
     def close(self) -> None:
-        """Release the log, telemetry and ports (after the report has been taken)."""
+        """Release telemetry and ports (after the report has been taken; `run_loops` has
+        closed the CAN log)."""
         if self.telemetry is not None:
             self.telemetry.close()
         for port in self.ports.values():
