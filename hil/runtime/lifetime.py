@@ -9,6 +9,7 @@ import signal
 import sys
 import threading
 import time
+from collections.abc import Callable
 from types import FrameType
 
 PR_SET_PDEATHSIG = 1
@@ -24,9 +25,16 @@ def _terminate(signum: int, frame: FrameType | None) -> None:
     raise LauncherGone(f"signal {signum}: the launcher is gone")
 
 
-def die_with_parent(parent_pid: int) -> None:
-    """Call first thing in a spawned process, with the launcher's pid."""
-    signal.signal(signal.SIGTERM, _terminate)
+def die_with_parent(parent_pid: int, on_signal: Callable[[int], None] | None = None) -> None:
+    """Call first thing in a spawned process, with the launcher's pid. By default SIGTERM
+    raises `LauncherGone` wherever the process is; a process that must not be interrupted
+    mid-write (the recorder, whose file would tear inside a record) passes `on_signal`, which
+    is called instead, for SIGTERM and SIGINT, and ends its loop between two writes."""
+    if on_signal is None:
+        signal.signal(signal.SIGTERM, _terminate)
+    else:
+        for signum in (signal.SIGTERM, signal.SIGINT):
+            signal.signal(signum, lambda number, frame: on_signal(number))
     if sys.platform.startswith("linux"):
         libc = ctypes.CDLL(None, use_errno=True)
         libc.prctl(PR_SET_PDEATHSIG, signal.SIGTERM)

@@ -31,23 +31,24 @@ class RecordingSummary:
 def _recorder_main(
     path: str, connect: list[str], ready: Any, stop: Any, results: Any, parent_pid: int
 ) -> None:
-    from hil.runtime.lifetime import LauncherGone, die_with_parent
+    import threading
+
+    from hil.runtime.lifetime import die_with_parent
     from hil.telemetry.record import record
     from hil.telemetry.subscribe import Subscription
 
-    die_with_parent(parent_pid)  # a killed `hil run` takes its recorder along (file finished)
+    # a killed `hil run` (SIGTERM) or Ctrl-C (SIGINT) ends the loop between two writes, never
+    # inside one: an exception raised mid-record left a torn record before the index
+    signalled = threading.Event()
+    die_with_parent(parent_pid, on_signal=lambda signum: signalled.set())
     try:
         subscription = Subscription(connect)
         ready.set()
-        interrupted = False
-        try:
-            record(Path(path), subscription, stop.is_set)
-        except LauncherGone:  # record() has finished the file; nobody waits for a summary
+        record(Path(path), subscription, lambda: stop.is_set() or signalled.is_set())
+        if os.getppid() != parent_pid:  # the launcher is gone: nobody waits for a summary
             results.cancel_join_thread()
             subscription.close()
             return
-        except KeyboardInterrupt:  # record() has finished the file
-            interrupted = True
         accounts = subscription.accounts.values()
         results.put(
             RecordingSummary(
@@ -56,7 +57,7 @@ def _recorder_main(
                 sum(a.lost for a in accounts),
                 sum(a.bad for a in accounts),
                 tuple(subscription.problems),
-                interrupted,
+                interrupted=signalled.is_set() and not stop.is_set(),
             )
         )
         subscription.close()
