@@ -71,7 +71,7 @@ def test_a_non_finite_torque_is_never_sent() -> None:
 def test_rig_counts_frames_for_no_driver_and_malformed_commands() -> None:
     rig = Rig(WIRING, EXPERIMENT.walk, "can0")
     assert rig.answer("can0", [CanFrame(0x55, bytes(8))]) == []
-    assert rig.unaddressed == 1
+    assert rig.unaddressed == {"can0:0x055": 1}
     assert rig.answer("can0", [CanFrame(LEFT_HIP.can_id, bytes(7))]) == []  # 7-byte command
     counters = rig.drivers[0].counters
     assert counters.malformed == 1 and "wrong length 7" in counters.last_error

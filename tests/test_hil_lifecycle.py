@@ -67,7 +67,7 @@ def _rig_report(last_command_s: float | None, all_zero_s: float | None) -> RigRe
         fall_reason=None,
         fall_time_s=None,
         drivers=[],
-        unaddressed=0,
+        unaddressed={},
         last_command_s=last_command_s,
         all_zero_s=all_zero_s,
         latency_s=empty,

@@ -90,6 +90,23 @@ class BusConfig(BaseModel):
             port = free_udp_port(len(buses))
         return self.model_copy(update={"channels": channels, "udp_port": port})
 
+    def arguments(self) -> dict[str, dict[str, Any]]:
+        """Per logical bus (resolved), what another program passes to
+        `can.Bus(interface=..., channel=..., **kwargs)` to reach it."""
+        described = {}
+        for i, (name, channel) in enumerate(self.channels.items()):
+            kwargs = transport_options(self, i)
+            entry: dict[str, Any] = {"interface": self.kind, "channel": channel}
+            if "port" in kwargs:
+                entry["port"] = kwargs["port"]
+            described[name] = {**entry, "kwargs": kwargs}
+        return described
+
+
+UNDECODABLE_DATAGRAM = "could not unpack received message"
+"""python-can's udp_multicast error for a datagram that is no packet of its (it has been read:
+the next one can be)."""
+
 
 @dataclass(slots=True)
 class PortCounters:
@@ -99,6 +116,10 @@ class PortCounters:
     """Own frames handed back by udp_multicast's loopback and dropped."""
     enobufs: int = 0
     """SocketCAN sends refused with ENOBUFS (transmit queue full) and retried."""
+    undecodable: int = 0
+    """udp_multicast datagrams on the group that are no python-can packet (another program
+    on the same group and port): dropped, as a CAN controller drops a frame it cannot
+    receive."""
 
 
 class BusPort:
@@ -148,6 +169,11 @@ class BusPort:
         while True:
             try:
                 message = self.bus.recv(timeout_s)
+            except can.CanOperationError as exc:
+                if str(exc) != UNDECODABLE_DATAGRAM:
+                    raise BusError(f"{self.name}: receive failed: {exc}") from exc
+                self.counters.undecodable += 1
+                continue
             except can.CanError as exc:
                 raise BusError(f"{self.name}: receive failed: {exc}") from exc
             if message is None:
@@ -183,7 +209,9 @@ def open_ports(
     return ports
 
 
-def _transport_options(config: BusConfig, index: int) -> dict[str, Any]:
+def transport_options(config: BusConfig, index: int) -> dict[str, Any]:
+    """The keyword arguments `can.Bus(interface=config.kind, channel=...)` needs for the
+    `index`-th bus, beyond interface and channel."""
     if config.kind == "udp_multicast":
         return {"port": (config.udp_port or 0) + index, "fd": False}
     return {}
@@ -213,7 +241,7 @@ def _open_timed(
             node_faults=faults.nodes.get(node),
             seed=faults.bus_seed(name),
             tx_queue_frames=timing.tx_queue_frames,
-            **_transport_options(config, index),
+            **transport_options(config, index),
         )
     except (can.CanError, OSError, ValueError) as exc:
         raise _open_error(config, name, channel, exc) from exc
@@ -222,7 +250,7 @@ def _open_timed(
 
 def _open(config: BusConfig, name: str, channel: str, node: str, index: int) -> BusPort:
     try:
-        bus = can.Bus(interface=config.kind, channel=channel, **_transport_options(config, index))
+        bus = can.Bus(interface=config.kind, channel=channel, **transport_options(config, index))
     except (can.CanError, OSError, ValueError) as exc:
         raise _open_error(config, name, channel, exc) from exc
     tag = f"{node}:{os.getpid()}" if config.kind == "udp_multicast" else None

@@ -5,7 +5,9 @@ from collections.abc import Sequence
 import click
 
 from hil.cli.calibrate import calibrate_command
+from hil.cli.controller import controller
 from hil.cli.motors import motors
+from hil.cli.rig import rig
 from hil.cli.run import run
 from hil.cli.telemetry import telemetry
 from hil.cli.vcan import vcan
@@ -20,6 +22,8 @@ def cli() -> None:
 
 
 cli.add_command(run)
+cli.add_command(rig)
+cli.add_command(controller)
 cli.add_command(telemetry)
 cli.add_command(vcan)
 cli.add_command(motors)

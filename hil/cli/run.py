@@ -2,41 +2,23 @@
 
 import os
 import sys
-from collections.abc import Mapping
 from pathlib import Path
 
 import click
 
-from hil.bus.ports import BusConfig, BusTiming
+from hil.bus.ports import BusTiming
 from hil.bus.timing.faults import Faults
+from hil.cli.options import experiment_options, load_with_options
 from hil.cli.summary import comparison_rows, format_table, outcome, summary_rows
-from hil.config.experiment import Experiment, load_experiment
+from hil.config.experiment import Experiment
 from hil.runtime.launch import HilSession
 from motor_models.config_io import check_writable, load_model, parse_yaml, validate
 from motor_models.errors import ConfigError
 
 
 @click.command("run")
-@click.argument(
-    "experiment_file",
-    required=False,
-    type=click.Path(exists=True, dir_okay=False, path_type=Path),
-)
-@click.option(
-    "--bus",
-    type=click.Choice(["virtual", "udp_multicast", "socketcan"]),
-    help="CAN transport [default: the experiment's, else virtual: in one process, no root].",
-)
-@click.option(
-    "--channel",
-    "channels",
-    multiple=True,
-    metavar="BUS=CHANNEL",
-    help="Map a wiring bus to an interface channel, e.g. can0=vcan0 (repeatable).",
-)
-@click.option("--mode", type=click.Choice(["lockstep", "realtime"]), help="[default: lockstep]")
+@experiment_options
 @click.option("--controller", type=click.Choice(["clf", "tsc"]), help="[default: tsc]")
-@click.option("--duration", "duration_s", type=float, help="Simulated seconds [default: 10].")
 @click.option("--speed", "speed_m_s", type=float, help="Target speed, m/s [default: 0.5].")
 @click.option(
     "--can-log",
@@ -74,9 +56,10 @@ def run(
     experiment_file: Path | None,
     bus: str | None,
     channels: tuple[str, ...],
+    udp_port: int | None,
     mode: str | None,
-    controller: str | None,
     duration_s: float | None,
+    controller: str | None,
     speed_m_s: float | None,
     can_log: Path | None,
     record: Path | None,
@@ -90,9 +73,10 @@ def run(
     five-link walker (rabbit, its packaged wiring) walks 10 s at 0.5 m/s, lock-step, on the
     virtual bus. Exits 1 if the robot fell, the controller stopped it (a failed joint) or the
     run failed."""
-    experiment = load_experiment(experiment_file) if experiment_file else Experiment()
     walk = {"controller": controller, "duration_s": duration_s, "speed_m_s": speed_m_s}
-    experiment = _with_options(experiment, bus, channels, mode, walk)
+    experiment = load_with_options(
+        experiment_file, bus, channels, udp_port, mode, walk, "hil run options"
+    )
     experiment = _with_bus_physics(experiment, bitrate, faults_spec)
     if bus_plot is not None and experiment.bus.timing is None:
         raise click.BadParameter("needs a timed bus: give --bitrate", param_hint="--bus-plot")
@@ -181,37 +165,3 @@ def _names_a_file(spec: str) -> bool:
     if text.startswith(("{", "[")) or "\n" in text:
         return False
     return text.endswith((".yaml", ".yml")) or "/" in text or os.sep in text
-
-
-def _with_options(
-    experiment: Experiment,
-    bus: str | None,
-    channels: tuple[str, ...],
-    mode: str | None,
-    walk: Mapping[str, object],
-) -> Experiment:
-    """The experiment with the command line's options on top (only those given)."""
-    walk_changes = {k: v for k, v in walk.items() if v is not None}
-    bus_config = experiment.bus
-    if bus is not None and bus != bus_config.kind:
-        if bus_config.channels or bus_config.udp_port is not None:
-            raise click.BadParameter(
-                f"the experiment's bus is {bus_config.kind} with channels "
-                f"{bus_config.channels or {}} (udp_port {bus_config.udp_port}); --bus {bus} would "
-                "drop them: give --channel BUS=CHANNEL for it, or change the experiment file"
-            )
-        bus_config = BusConfig(kind=bus)
-    if channels:
-        mapping = dict(bus_config.channels)
-        for item in channels:
-            name, sep, channel = item.partition("=")
-            if not sep or not name or not channel:
-                raise click.BadParameter(f"{item!r}: expected BUS=CHANNEL, e.g. can0=vcan0")
-            mapping[name] = channel
-        bus_config = bus_config.model_copy(update={"channels": mapping})
-    data = experiment.model_dump()
-    data["walk"].update(walk_changes)
-    data["bus"] = bus_config.model_dump()
-    if mode is not None:
-        data["mode"] = mode
-    return validate(Experiment, data, "hil run options")

@@ -81,81 +81,115 @@ ZEROED_SLACK_MS = 0.5
 """Tolerance on the zeroing bound (half a step: float rounding of the rig's tick times)."""
 
 
-def summary_rows(result: HilResult) -> list[tuple[str, str]]:
-    experiment, bus = result.experiment, result.bus
-    walk = experiment.walk
+def bus_row(result: HilResult) -> tuple[str, str]:
+    bus = result.bus
     channels = ", ".join(f"{name}={channel}" for name, channel in bus.channels.items())
     port = f" port {bus.udp_port}+" if bus.kind == "udp_multicast" else ""
+    return ("bus", f"{bus.kind} ({channels}{port})")
+
+
+def summary_rows(result: HilResult) -> list[tuple[str, str]]:
+    """The whole run's table (`hil run`; `hil controller` alone: no ground truth)."""
+    walk = result.experiment.walk
     rows = [
-        ("bus", f"{bus.kind} ({channels}{port})"),
-        ("mode", experiment.mode),
+        bus_row(result),
+        ("mode", result.experiment.mode),
         ("controller", f"{walk.controller.upper()}-QP at {1 / walk.dt_s:.0f} Hz"),
         ("result", outcome(result)),
-        ("distance", f"{distance_m(result):.2f} m (ground truth)"),
-        ("mean speed", f"{hil_mean_speed_text(result)} (commanded {_commanded(walk)})"),
     ]
-    controller, rig = result.controller, result.rig
-    if controller is not None:
-        log = controller.walk
-        rows.append(("steps", str(len(log.events))))
-        rows += [(f"RMS {name}", f"{v:.4f}") for name, v in log.tracking_rms().items()]
-        compute = controller.estimate_s + controller.plan_s + controller.qp_s
-        rows.append(("tick compute", _percentiles_us(compute)))
-        rows.append(("  estimate", _percentiles_us(controller.estimate_s)))
-        rows.append(("  plan", _percentiles_us(controller.plan_s)))
-        rows.append(("  QP", _percentiles_us(controller.qp_s[controller.qp_s > 0])))
-        if experiment.mode == "realtime":
-            stats = controller.stats
-            ticks = max(controller.ticks, 1)
-            rows.append(("tick total", _percentiles_us(stats.busy_s)))
-            rows.append(("  I/O", _percentiles_us(stats.io_s)))
-            rows.append(("tick lateness", _percentiles_us(stats.lateness_s)))
-            rows.append(
-                (
-                    "deadline misses",
-                    f"{stats.deadline_misses} of {ticks} "
-                    f"({100 * stats.deadline_misses / ticks:.2f}%), "
-                    f"{stats.skipped_ticks} ticks skipped",
-                )
-            )
-        sent = sum(p["sent"] for p in controller.ports.values())
-        received = sum(p["received"] for p in controller.ports.values())
-        c = controller.counters
+    if result.rig is not None:
+        rows.append(("distance", f"{distance_m(result):.2f} m (ground truth)"))
+        rows.append(("mean speed", f"{hil_mean_speed_text(result)} (commanded {_commanded(walk)})"))
+    rows += controller_rows(result) + rig_rows(result) + _bus_rows(result)
+    return rows + tail_rows(result)
+
+
+def controller_rows(result: HilResult) -> list[tuple[str, str]]:
+    controller = result.controller
+    if controller is None:
+        return []
+    log = controller.walk
+    rows = [("steps", str(len(log.events)))]
+    rows += [(f"RMS {name}", f"{v:.4f}") for name, v in log.tracking_rms().items()]
+    compute = controller.estimate_s + controller.plan_s + controller.qp_s
+    rows.append(("tick compute", _percentiles_us(compute)))
+    rows.append(("  estimate", _percentiles_us(controller.estimate_s)))
+    rows.append(("  plan", _percentiles_us(controller.plan_s)))
+    rows.append(("  QP", _percentiles_us(controller.qp_s[controller.qp_s > 0])))
+    if result.experiment.mode == "realtime":
+        stats = controller.stats
+        ticks = max(controller.ticks, 1)
+        rows.append(("tick total", _percentiles_us(stats.busy_s)))
+        rows.append(("  I/O", _percentiles_us(stats.io_s)))
+        rows.append(("tick lateness", _percentiles_us(stats.lateness_s)))
         rows.append(
             (
-                "frames (controller)",
-                f"sent {sent}, received {received}, malformed {c['malformed']}, "
-                f"unknown {c['unknown']}, driver faults {c['driver_faults']}",
+                "deadline misses",
+                f"{stats.deadline_misses} of {ticks} "
+                f"({100 * stats.deadline_misses / ticks:.2f}%), "
+                f"{stats.skipped_ticks} ticks skipped",
             )
         )
-        if controller.can_log_frames:
-            rows.append(("CAN log", f"{controller.can_log_frames} frames"))
-    if rig is not None:
-
-        def total(counter: str) -> int:
-            return sum(d.total(counter) for d in rig.drivers)
-
-        rows.append(
-            (
-                "drivers",
-                f"commands {total('commands')}, malformed {total('malformed')}, "
-                f"torque clipped {total('clipped')} times, timeouts {total('timeouts')}, "
-                f"faults {total('faults')}",
-            )
+    sent = sum(p["sent"] for p in controller.ports.values())
+    received = sum(p["received"] for p in controller.ports.values())
+    c = controller.counters
+    rows.append(
+        (
+            "frames (controller)",
+            f"sent {sent}, received {received}, malformed {c['malformed']}, "
+            f"unknown {c['unknown']}, driver faults {c['driver_faults']}",
         )
-        zeroed = drivers_zeroed(result)
-        if zeroed is not None:
-            rows.append(("drivers zeroed", zeroed))
-        if experiment.mode == "realtime":
-            rows.append(("latency cmd→torque", _percentiles_us(rig.latency_s)))
-            rows.append(("rig step lateness", _percentiles_us(rig.stats.lateness_s)))
-            rows.append(
-                ("rig steps skipped", f"{rig.stats.skipped_ticks} (its plant's time slipped)")
-            )
-    rows += _bus_rows(result)
-    for role, report in (("controller", controller), ("rig", rig)):
+    )
+    if controller.can_log_frames:
+        rows.append(("CAN log", f"{controller.can_log_frames} frames"))
+    return rows
+
+
+def rig_rows(result: HilResult) -> list[tuple[str, str]]:
+    """The drivers' counters, when they zeroed, and (real time) the rig's timing."""
+    rig = result.rig
+    if rig is None:
+        return []
+
+    def total(counter: str) -> int:
+        return sum(d.total(counter) for d in rig.drivers)
+
+    rows = [
+        (
+            "drivers",
+            f"commands {total('commands')}, malformed {total('malformed')}, "
+            f"torque clipped {total('clipped')} times, timeouts {total('timeouts')}, "
+            f"faults {total('faults')}",
+        )
+    ]
+    if rig.unaddressed:
+        ids = ", ".join(f"{key} ×{n}" for key, n in sorted(rig.unaddressed.items()))
+        rows.append(("frames for no driver", ids))
+    zeroed = drivers_zeroed(result)
+    if zeroed is not None:
+        rows.append(("drivers zeroed", zeroed))
+    if result.experiment.mode == "realtime":
+        rows.append(("latency cmd→torque", _percentiles_us(rig.latency_s)))
+        rows.append(("rig step lateness", _percentiles_us(rig.stats.lateness_s)))
+        rows.append(("rig steps skipped", f"{rig.stats.skipped_ticks} (its plant's time slipped)"))
+    return rows
+
+
+def tail_rows(result: HilResult) -> list[tuple[str, str]]:
+    """Datagrams that were no CAN frame, telemetry cost, wall time."""
+    rows = []
+    noise = {
+        role: sum(p.get("undecodable", 0) for p in report.ports.values())
+        for role, report in (("controller", result.controller), ("rig", result.rig))
+        if report is not None
+    }
+    if any(noise.values()):
+        counts = ", ".join(f"{role} {n}" for role, n in noise.items())
+        rows.append(("undecodable datagrams", f"{counts} (dropped: not python-can packets)"))
+    for role, report in (("controller", result.controller), ("rig", result.rig)):
         if report is not None and report.stats.telemetry_s:
             rows.append((f"telemetry ({role})", _percentiles_us(report.stats.telemetry_s)))
+    walk = result.experiment.walk
     rows.append(("wall time", f"{result.wall_s:.1f} s for {walk.duration_s:g} s simulated"))
     return rows
 

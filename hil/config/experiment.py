@@ -14,6 +14,9 @@ faults:                                # needs bus.timing for bus and node fault
   buses: {"*": {drop_rate: 0.01}}      # per bus, or * for all: drop_rate, corrupt_rate,
   nodes: {controller: {delay_s: 1e-4}} #   delay_s, jitter_s, bus_off: [{start_s, duration_s}]
   drivers: [{joint: left_knee, dead_at_s: 5}]   # or reset_at_s
+rig:                                   # the emulated robot (`hil rig` alone, or in `hil run`)
+  lockstep_motors: [left_hip, left_knee]   # the drivers that gate a lock-step tick (default all)
+  end_on_fall: true                    # a fall ends the run (default)
 """
 
 from pathlib import Path
@@ -37,6 +40,19 @@ DEFAULT_WIRING = configs.path("robots/rabbit/wiring.yaml")
 Mode = Literal["lockstep", "realtime"]
 
 
+class RigOptions(BaseModel):
+    """How the emulated robot serves its peer."""
+
+    model_config = STRICT
+
+    lockstep_motors: tuple[str, ...] | None = Field(None, min_length=1)
+    """Joints whose drivers gate a lock-step tick: a controller that commands only these (one
+    leg) still steps the plant; the others time out as real drivers would. Real time starts
+    once these are in motor mode. None: every joint."""
+    end_on_fall: bool = True
+    """A fall ends the run; false: the rig serves on, the robot lying where it fell."""
+
+
 class Experiment(BaseModel):
     model_config = STRICT
 
@@ -51,6 +67,7 @@ class Experiment(BaseModel):
     startup_timeout_s: float = Field(60.0, gt=0)
     """How long a node waits for its peer's first frames (process start, imports, setup)."""
     faults: Faults = Faults()
+    rig: RigOptions = RigOptions()
     stale_limit_s: float = Field(DEFAULT_STALE_LIMIT_S, gt=0)
     """The oldest motor or sensor measurement the controller uses (held, extrapolated);
     older, the joint is failed and the run stops."""
@@ -69,7 +86,22 @@ class Experiment(BaseModel):
             )
         _check_sensor_ids(wiring, self.sensor_bus_of(wiring))
         self._check_faults(wiring)
+        self.gating_joints(wiring)
         return wiring
+
+    def gating_joints(self, wiring: Wiring) -> tuple[int, ...]:
+        """Indices (wiring order) of the drivers that gate a lock-step tick."""
+        names = [j.joint for j in wiring.joints]
+        chosen = self.rig.lockstep_motors
+        if chosen is None:
+            return tuple(range(len(names)))
+        unknown = [n for n in chosen if n not in names]
+        if unknown:
+            raise ConfigError(
+                f"rig.lockstep_motors: {', '.join(unknown)} not a joint of {self.wiring} "
+                f"(joints: {', '.join(names)})"
+            )
+        return tuple(i for i, n in enumerate(names) if n in chosen)
 
     def _check_faults(self, wiring: Wiring) -> None:
         faults, problems = self.faults, []

@@ -12,6 +12,7 @@ Driver faults (`faults.drivers`) act at their time: a dead driver answers nothin
 no torque from then on; a reset one starts again from its power-on state (out of motor mode).
 """
 
+from collections import Counter
 from collections.abc import Iterable
 from dataclasses import dataclass
 
@@ -74,8 +75,8 @@ class Rig:
         self.ticks: list[RigTick] = []
         """Every tick's record, in order."""
         self.fall_reason: str | None = None
-        self.unaddressed = 0
-        """Frames on a bus that no driver there is addressed by."""
+        self.unaddressed: Counter[str] = Counter()
+        """Frames on a bus that no driver there is addressed by, per `bus:0xID`."""
         self._stepped: set[int] = set()
         """Drivers that answered a frame this tick (already limited at this tick's state)."""
         index = {j.joint: i for i, j in enumerate(wiring.joints)}
@@ -97,11 +98,15 @@ class Rig:
                 return i
         return None
 
+    def count_unaddressed(self, bus: str, frame: FrameLike) -> None:
+        self.unaddressed[f"{bus}:{frame.arbitration_id:#05x}"] += 1
+
     @property
     def all_active(self) -> bool:
         return all(d.active for d in self.drivers)
 
-    def _joint_measurement(self, i: int) -> JointMeasurement:
+    def joint_measurement(self, i: int) -> JointMeasurement:
+        """What driver `i` measures now, in its motor's frame."""
         joint, m = self.wiring.joints[i], self._measured
         temperature = AMBIENT_C if self.thermal is None else float(self.thermal.temperature_c[i])
         return JointMeasurement(
@@ -117,7 +122,7 @@ class Rig:
         for frame in frames:
             i = self.addressed(bus, frame)
             if i is None:
-                self.unaddressed += 1
+                self.count_unaddressed(bus, frame)
                 continue
             by_driver.setdefault(i, []).append(frame)
         return self.answer_drivers(by_driver)
@@ -128,7 +133,7 @@ class Rig:
         for i, mine in by_driver.items():
             if i in self.dead:
                 continue
-            step = self.drivers[i].step(self.time_s, self._joint_measurement(i), mine)
+            step = self.drivers[i].step(self.time_s, self.joint_measurement(i), mine)
             replies.extend(step.replies)
             self._stepped.add(i)
         return replies
@@ -151,7 +156,7 @@ class Rig:
             if i in self.dead:
                 continue
             if i not in self._stepped:
-                driver.step(t, self._joint_measurement(i))
+                driver.step(t, self.joint_measurement(i))
             tau[i] = joint_torque_nm(self.wiring.joints[i], driver.torque_nm)
         self._stepped.clear()
         self.scenario.act(t)

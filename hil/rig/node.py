@@ -3,9 +3,11 @@ its sensor nodes publish, its plant steps. What the runtime sees of the emulated
 
 from collections.abc import Callable
 from dataclasses import dataclass, field, fields
+from pathlib import Path
 
 import numpy as np
 
+from hil.bus.can_log import CanLog
 from hil.bus.ports import BusPort
 from hil.config.experiment import Experiment
 from hil.rig.emulator import Rig, RigTick
@@ -28,6 +30,9 @@ class DriverEnd:
     active: bool
     timed_out: bool
     torque_nm: float
+    position_rad: float
+    """Measured at the end, motor frame (what its replies carry)."""
+    velocity_rad_s: float
     counters: DriverCounters
 
     def total(self, counter: str) -> int:
@@ -39,8 +44,14 @@ class RigNode:
     role = "rig"
     serves = True
 
-    def __init__(self, rig: Rig) -> None:
+    def __init__(
+        self, rig: Rig, gating: tuple[int, ...] | None = None, end_on_fall: bool = True
+    ) -> None:
+        """`gating`: the drivers (wiring order) whose commands gate a lock-step tick and whose
+        motor mode starts real time (default all); `end_on_fall`: a fall ends the run."""
         self.rig = rig
+        self.gating = tuple(range(len(rig.drivers))) if gating is None else gating
+        self.end_on_fall = end_on_fall
         self.dt_s = rig.config.dt_s
         self.last_command_s: float | None = None
         """Rig time of the last command frame any driver received."""
@@ -49,7 +60,7 @@ class RigNode:
         (timed out or out of motor mode); None while any still drives."""
         self._inbox: dict[str, dict[int, list[FrameLike]]] = {b: {} for b in rig.wiring.buses}
         """Per bus, per addressed driver, the frames received since the last answer."""
-        self._waiting: set[int] = set(range(len(rig.drivers)))
+        self._waiting: set[int] = set(self.gating)
 
     # --- frames ------------------------------------------------------------------------------
     def begin(self) -> Outgoing:
@@ -59,7 +70,7 @@ class RigNode:
         """Addressed once, here: to the driver on `bus` it is for, or counted and dropped."""
         i = self.rig.addressed(bus, frame)
         if i is None:
-            self.rig.unaddressed += 1
+            self.rig.count_unaddressed(bus, frame)
             return
         self._inbox.setdefault(bus, {}).setdefault(i, []).append(frame)
         self._waiting.discard(i)
@@ -80,7 +91,7 @@ class RigNode:
     def cycle(self, time_s: float) -> Outgoing:
         """Step the plant one tick with the drivers' torques."""
         rig = self.rig
-        self._waiting = set(range(len(rig.drivers)))
+        self._waiting = set(self.gating)
         applied_s = rig.time_s  # the torques of this step act from here on
         rig.advance()
         quiet = all(d.torque_nm == 0.0 and (d.timed_out or not d.active) for d in rig.drivers)
@@ -98,8 +109,8 @@ class RigNode:
     # --- state -------------------------------------------------------------------------------
     @property
     def ready(self) -> bool:
-        """Every driver is in motor mode."""
-        return self.rig.all_active
+        """Every gating driver is in motor mode."""
+        return all(self.rig.drivers[i].active for i in self.gating)
 
     @property
     def gated(self) -> bool:
@@ -116,14 +127,27 @@ class RigNode:
         return not any(d.active for d in self.rig.drivers)
 
     def finished(self, time_s: float) -> bool:
-        return self.rig.fall_reason is not None
+        return self.end_on_fall and self.rig.fall_reason is not None
 
     def drivers(self) -> list[DriverEnd]:
         rig = self.rig
-        return [
-            DriverEnd(j.joint, j.bus, j.can_id, d.active, d.timed_out, d.torque_nm, d.counters)
-            for j, d in zip(rig.wiring.joints, rig.drivers, strict=True)
-        ]
+        ends = []
+        for i, (j, d) in enumerate(zip(rig.wiring.joints, rig.drivers, strict=True)):
+            m = rig.joint_measurement(i)
+            ends.append(
+                DriverEnd(
+                    j.joint,
+                    j.bus,
+                    j.can_id,
+                    d.active,
+                    d.timed_out,
+                    d.torque_nm,
+                    m.position_rad,
+                    m.velocity_rad_s,
+                    d.counters,
+                )
+            )
+        return ends
 
     def ground_truth(self) -> dict[str, np.ndarray]:
         """The rig's tick records as columns (`RigTick`'s fields)."""
@@ -142,7 +166,8 @@ class RigReport:
     fall_reason: str | None
     fall_time_s: float | None
     drivers: list[DriverEnd]
-    unaddressed: int
+    unaddressed: dict[str, int]
+    """Frames no driver is addressed by, per `bus:0xID`."""
     last_command_s: float | None
     """Rig time of the last command frame any driver received."""
     all_zero_s: float | None
@@ -166,13 +191,17 @@ def rig_loop(
     stop: StopFlag,
     beat: Callable[[int], None] | None,
     run_id: str,
+    can_log: str | None = None,
 ) -> NodeLoop:
-    """The rig of an experiment on its ports, with its telemetry."""
+    """The rig of an experiment on its ports, with its telemetry (and a CAN log of what it
+    received and sent, for a rig run alone)."""
     wiring = experiment.load_wiring()
     rig = Rig(wiring, experiment.walk, experiment.sensor_bus_of(wiring), experiment.faults.drivers)
     publisher = node_publisher(experiment, wiring, "rig", RIG_TYPES, run_id)
     telemetry = RigTelemetry(publisher, rig) if publisher is not None else None
-    return NodeLoop(RigNode(rig), ports, stop, beat=beat, telemetry=telemetry)
+    node = RigNode(rig, experiment.gating_joints(wiring), experiment.rig.end_on_fall)
+    log = CanLog(Path(can_log)) if can_log else None
+    return NodeLoop(node, ports, stop, log, beat, telemetry)
 
 
 def rig_report(loop: NodeLoop) -> RigReport:
@@ -185,7 +214,7 @@ def rig_report(loop: NodeLoop) -> RigReport:
         fall_reason=rig.fall_reason,
         fall_time_s=rig.time_s if rig.fall_reason else None,
         drivers=node.drivers(),
-        unaddressed=rig.unaddressed,
+        unaddressed=dict(rig.unaddressed),
         last_command_s=node.last_command_s,
         all_zero_s=node.all_zero_s,
         latency_s=np.asarray(loop.latency_s),

@@ -23,14 +23,15 @@ from multiprocessing.process import BaseProcess
 from pathlib import Path
 from typing import Any
 
-from hil.bus.ports import BusConfig, BusPort, open_ports
+from hil.bus.ports import BusConfig, open_ports
 from hil.bus.timing.clock import SimClock
 from hil.config.experiment import Experiment
 from hil.errors import ConfigError, HilError, PeerLost
-from hil.runtime.clocks import Clock, LockstepClock, RealtimeClock, SimulatedClock
+from hil.runtime.alone import await_subscribers, n_ticks, node_loop, node_report, run_alone
+from hil.runtime.clocks import LockstepClock, RealtimeClock, SimulatedClock
 from hil.runtime.lifetime import LauncherGone, die_with_parent
 from hil.runtime.loop import NodeLoop, run_loops
-from hil.runtime.node import NodeError, StopFlag
+from hil.runtime.node import NodeError
 from hil.runtime.result import HilResult
 from hil.telemetry.recorder_process import RecorderProcess
 from motor_models.config_io import check_writable
@@ -39,57 +40,6 @@ IN_PROCESS_CLOSING_S = 0.05
 """One thread: the stop frames are queued before the rig looks, so its closing is short."""
 JOIN_TIMEOUT_S = 10.0
 ROLES = ("rig", "controller")
-
-Beat = Callable[[int], None] | None
-"""Called with the tick count every 100 ticks (health and progress)."""
-
-
-def n_ticks(experiment: Experiment) -> int:
-    return round(experiment.walk.duration_s / experiment.walk.dt_s)
-
-
-def node_loop(
-    role: str,
-    experiment: Experiment,
-    ports: dict[str, BusPort],
-    stop: StopFlag,
-    beat: Beat,
-    run_id: str,
-    can_log: str | None,
-) -> NodeLoop:
-    """One node of the experiment on its ports. Imported by role, so that a controller process
-    never imports the rig (nor MuJoCo)."""
-    if role == "rig":
-        from hil.rig.node import rig_loop
-
-        return rig_loop(experiment, ports, stop, beat, run_id)
-    from hil.robot.report import controller_loop
-
-    return controller_loop(experiment, ports, stop, beat, run_id, can_log)
-
-
-def node_report(loop: NodeLoop) -> Any:
-    if loop.node.role == "rig":
-        from hil.rig.node import rig_report
-
-        return rig_report(loop)
-    from hil.robot.report import controller_report
-
-    return controller_report(loop)
-
-
-def own_clock(experiment: Experiment) -> Clock:
-    """The clock of a node that runs alone (its own process or thread)."""
-    if experiment.mode == "lockstep":
-        return LockstepClock(experiment.startup_timeout_s, experiment.peer_timeout_s)
-    return RealtimeClock(experiment.startup_timeout_s)
-
-
-def await_subscribers(loop: NodeLoop, experiment: Experiment) -> None:
-    """With telemetry.wait_for_subscribers_s set, hold the first tick until every key is heard."""
-    timeout = experiment.telemetry.wait_for_subscribers_s
-    if loop.telemetry is not None and timeout > 0:
-        loop.telemetry.wait_for_subscribers(timeout)
 
 
 def _node_process(
@@ -113,25 +63,20 @@ def _node_process(
         def heartbeat(tick: int) -> None:
             beat.value = tick
 
-        loop: NodeLoop | None = None
-        try:
-            loop = node_loop(role, experiment, ports, stop, heartbeat, run_id, can_log)
+        def ready(loop: NodeLoop) -> None:
             if role == "rig":
                 rig_ready.set()
-            else:
-                deadline = time.monotonic() + experiment.startup_timeout_s
-                while not rig_ready.wait(0.1):
-                    if stop.is_set() or time.monotonic() > deadline:
-                        raise PeerLost("the rig process never came up")
-            await_subscribers(loop, experiment)
-            run_loops([loop], own_clock(experiment), n_ticks(experiment))
-            results.put(("report", role, node_report(loop)))
-        finally:
-            if loop is not None:
-                loop.close()
-            else:
-                for port in ports.values():
-                    port.close()
+                return
+            deadline = time.monotonic() + experiment.startup_timeout_s
+            while not rig_ready.wait(0.1):
+                if stop.is_set() or time.monotonic() > deadline:
+                    raise PeerLost("the rig process never came up")
+
+        alone = run_alone(role, experiment, ports, stop, run_id, can_log, heartbeat, ready)
+        if alone.interrupted:
+            results.put(("error", role, NodeError("KeyboardInterrupt", "interrupted (Ctrl-C)")))
+        else:
+            results.put(("report", role, alone.report))
     except LauncherGone:
         results.cancel_join_thread()  # nobody reads any more: exit without flushing the queue
     except KeyboardInterrupt:
@@ -167,6 +112,7 @@ class HilSession:
         self.run_id = f"hil-{uuid.uuid4().hex[:8]}"
         self.bus = experiment.bus.resolved(wiring.buses, self.run_id)
         self.can_log = can_log
+        """The controller's CAN log (what it sent and received)."""
         self.progress = progress
         self.processes: dict[str, BaseProcess] = {}
         self._started = 0.0
@@ -192,7 +138,7 @@ class HilSession:
                         stop,
                         beat if role == "controller" else None,
                         self.run_id,
-                        self.can_log,
+                        self.can_log if role == "controller" else None,
                     )
                 )
             for loop in loops:
@@ -277,7 +223,7 @@ class HilSession:
                         self._rig_ready,
                         self._beats[role],
                         self.run_id,
-                        self.can_log,
+                        self.can_log if role == "controller" else None,
                         os.getpid(),
                     ),
                 )

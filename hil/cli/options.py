@@ -1,0 +1,94 @@
+"""The options `hil run`, `hil rig` and `hil controller` share: which experiment, which bus, which
+mode, how long. Each command applies them on top of its experiment file."""
+
+from collections.abc import Callable, Mapping
+from pathlib import Path
+from typing import Any, TypeVar
+
+import click
+
+from hil.bus.ports import BusConfig
+from hil.config.experiment import Experiment, load_experiment
+from motor_models.config_io import validate
+
+F = TypeVar("F", bound=Callable[..., Any])
+
+
+def experiment_options(command: F) -> F:
+    """EXPERIMENT_FILE, --bus, --channel, --udp-port, --mode, --duration."""
+    decorators = [
+        click.argument(
+            "experiment_file",
+            required=False,
+            type=click.Path(exists=True, dir_okay=False, path_type=Path),
+        ),
+        click.option(
+            "--bus",
+            type=click.Choice(["virtual", "udp_multicast", "socketcan"]),
+            help="CAN transport [default: the experiment's, else virtual: in one process, no "
+            "root].",
+        ),
+        click.option(
+            "--channel",
+            "channels",
+            multiple=True,
+            metavar="BUS=CHANNEL",
+            help="Map a wiring bus to an interface channel, e.g. can0=vcan0 (repeatable).",
+        ),
+        click.option(
+            "--udp-port",
+            type=click.IntRange(1024, 65000),
+            help="udp_multicast: the first bus's port, the i-th bus's is this + i [default: a "
+            "free port per run].",
+        ),
+        click.option(
+            "--mode", type=click.Choice(["lockstep", "realtime"]), help="[default: lockstep]"
+        ),
+        click.option(
+            "--duration", "duration_s", type=float, help="Simulated seconds [default: 10]."
+        ),
+    ]
+    for decorator in reversed(decorators):
+        command = decorator(command)
+    return command
+
+
+def load_with_options(
+    experiment_file: Path | None,
+    bus: str | None,
+    channels: tuple[str, ...],
+    udp_port: int | None,
+    mode: str | None,
+    walk: Mapping[str, object],
+    what: str,
+    rig: Mapping[str, object] | None = None,
+) -> Experiment:
+    """The experiment file (or the default experiment) with the options given on top; `walk`
+    and `rig`: that section's keys (None: not given). `what` names the command in errors."""
+    experiment = load_experiment(experiment_file) if experiment_file else Experiment()
+    bus_config = experiment.bus
+    if bus is not None and bus != bus_config.kind:
+        if bus_config.channels or bus_config.udp_port is not None:
+            raise click.BadParameter(
+                f"the experiment's bus is {bus_config.kind} with channels "
+                f"{bus_config.channels or {}} (udp_port {bus_config.udp_port}); --bus {bus} would "
+                "drop them: give --channel BUS=CHANNEL for it, or change the experiment file"
+            )
+        bus_config = BusConfig(kind=bus)
+    if channels:
+        mapping = dict(bus_config.channels)
+        for item in channels:
+            name, sep, channel = item.partition("=")
+            if not sep or not name or not channel:
+                raise click.BadParameter(f"{item!r}: expected BUS=CHANNEL, e.g. can0=vcan0")
+            mapping[name] = channel
+        bus_config = bus_config.model_copy(update={"channels": mapping})
+    data = experiment.model_dump()
+    data["bus"] = bus_config.model_dump()
+    if udp_port is not None:
+        data["bus"]["udp_port"] = udp_port
+    data["walk"].update({k: v for k, v in walk.items() if v is not None})
+    data["rig"].update({k: v for k, v in (rig or {}).items() if v is not None})
+    if mode is not None:
+        data["mode"] = mode
+    return validate(Experiment, data, what)

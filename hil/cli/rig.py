@@ -1,0 +1,193 @@
+"""`hil rig`: the emulated robot alone (MuJoCo plant, emulated drivers, IMU and contact nodes)
+on a bus, for any controller in any process or language to drive over CAN."""
+
+import json
+import threading
+import time
+import uuid
+from pathlib import Path
+
+import click
+
+from hil.bus.ports import open_ports
+from hil.cli.options import experiment_options, load_with_options
+from hil.cli.summary import bus_row, distance_m, format_table, rig_rows, tail_rows
+from hil.errors import ConfigError
+from hil.runtime.alone import run_alone
+from hil.runtime.loop import NodeLoop
+from hil.runtime.node import NodeError
+from hil.runtime.result import HilResult
+from motor_models.config_io import check_writable
+
+OK_ENDS = ("duration", "controller_done")
+"""Ends that exit 0; a fall (with --until-fall), a lost controller or a failure exit 1."""
+
+
+def _joints(text: str | None) -> list[str] | None:
+    if text is None:
+        return None
+    names = [name.strip() for name in text.split(",") if name.strip()]
+    if not names:
+        raise click.BadParameter("expected JOINT,JOINT,...", param_hint="--lockstep-motors")
+    return names
+
+
+@click.command("rig")
+@experiment_options
+@click.option(
+    "--hold-s",
+    type=float,
+    help="The gantry holds the torso this long, s (the run's duration or more: held throughout) "
+    "[default: the experiment's walk.hold_s, 1].",
+)
+@click.option(
+    "--lockstep-motors",
+    metavar="JOINT,...",
+    help="Lock-step: only these joints' drivers gate a tick (a controller of one leg); the "
+    "others time out as real drivers would [default: every joint].",
+)
+@click.option(
+    "--until-fall/--past-fall",
+    default=None,
+    help="Whether a fall ends the run [default: --until-fall].",
+)
+@click.option(
+    "--startup-timeout",
+    "startup_timeout_s",
+    type=click.FloatRange(min=0, min_open=True),
+    help="How long to wait for the controller's first commands, s [default: 60].",
+)
+@click.option(
+    "--ready-file",
+    type=click.Path(dir_okay=False, path_type=Path),
+    help="Once every bus is open, write this JSON file (buses as can.Bus arguments, motors, "
+    "sensors, telemetry, mode); it is removed when the rig ends.",
+)
+@click.option(
+    "--summary-json",
+    type=click.Path(dir_okay=False, path_type=Path),
+    help="At the end, write the ground truth and counters here (JSON): why it ended, fell, "
+    "distance, the base's path, per-driver state and counters, frames for no driver.",
+)
+@click.option(
+    "--can-log",
+    type=click.Path(dir_okay=False, path_type=Path),
+    help="Write every frame the rig received and sent, candump log format.",
+)
+def rig(
+    experiment_file: Path | None,
+    bus: str | None,
+    channels: tuple[str, ...],
+    udp_port: int | None,
+    mode: str | None,
+    duration_s: float | None,
+    hold_s: float | None,
+    lockstep_motors: str | None,
+    until_fall: bool | None,
+    startup_timeout_s: float | None,
+    ready_file: Path | None,
+    summary_json: Path | None,
+    can_log: Path | None,
+) -> None:
+    """Serve the emulated robot on a bus until its duration ends, Ctrl-C, or (by default) the
+    robot falls. In lock-step (default) the controller owns time: the plant steps one tick
+    once every gating driver has a command for it; with no command for the experiment's
+    peer_timeout_s (2 s) the rig says so, steps on 0.1 s so that the drivers' timeouts act, and
+    ends. In real time the plant steps at 1 kHz on the wall clock from the moment every gating
+    driver is in motor mode. Needs a bus other processes reach: udp_multicast (no root) or
+    socketcan (e.g. vcan0). Exits 0 when the duration ended or the controller left motor mode
+    and went quiet, 1 otherwise, 130 on Ctrl-C."""
+    # the rig (and MuJoCo) imported here only: every spawned node re-imports the CLI
+    from hil.rig.ground_truth import end_reason, ground_truth
+    from hil.rig.ready import ready_description, write_json_atomically
+
+    walk = {"duration_s": duration_s, "hold_s": hold_s}
+    options = {"lockstep_motors": _joints(lockstep_motors), "end_on_fall": until_fall}
+    experiment = load_with_options(
+        experiment_file, bus, channels, udp_port, mode, walk, "hil rig options", options
+    )
+    if startup_timeout_s is not None:
+        experiment = experiment.model_copy(update={"startup_timeout_s": startup_timeout_s})
+    if experiment.bus.kind == "virtual":
+        raise ConfigError(
+            "the virtual bus exists inside one process: serve the rig on --bus udp_multicast or "
+            "--bus socketcan (from Python, hil.testing.serve_rig serves it on the virtual bus)"
+        )
+    if experiment.simulated_bus:
+        raise ConfigError("a timed bus in lock-step runs on simulated time in one process")
+    for option, path in (
+        ("--ready-file", ready_file),
+        ("--summary-json", summary_json),
+        ("--can-log", can_log),
+    ):
+        if path is not None:
+            check_writable(path, option)
+    if experiment.telemetry.enabled:
+        experiment = experiment.model_copy(update={"telemetry": experiment.telemetry.resolved()})
+    wiring = experiment.load_wiring()
+    run_id = f"hil-{uuid.uuid4().hex[:8]}"
+    bus_config = experiment.bus.resolved(wiring.buses, run_id)
+    description = ready_description(experiment, bus_config, wiring, run_id)
+    click.echo(f"run: {run_id}, mode: {experiment.mode}", err=True)
+    for name, arguments in description["buses"].items():
+        click.echo(f"bus {name}: {json.dumps(arguments)}", err=True)
+    for name, motor in description["motors"].items():
+        click.echo(
+            f"motor {name}: {motor['protocol']} id {motor['can_id']} on {motor['bus']} "
+            f"({motor['motor']})",
+            err=True,
+        )
+    ports = open_ports(bus_config, "rig", experiment.faults)
+
+    def ready(loop: NodeLoop) -> None:
+        if ready_file is not None:
+            write_json_atomically(ready_file, description)
+            click.echo(f"ready: {ready_file}", err=True)
+        click.echo("serving: waiting for the controller's commands", err=True)
+
+    started = time.perf_counter()
+    try:
+        alone = run_alone(
+            "rig",
+            experiment,
+            ports,
+            threading.Event(),
+            run_id,
+            str(can_log) if can_log else None,
+            on_ready=ready,
+        )
+    finally:
+        if ready_file is not None:
+            ready_file.unlink(missing_ok=True)
+    report = alone.report
+    errors: dict[str, NodeError] = {} if report.error is None else {"rig": report.error}
+    result = HilResult(
+        experiment,
+        bus_config,
+        report,
+        None,
+        errors,
+        time.perf_counter() - started,
+        alone.interrupted,
+    )
+    kind, detail = end_reason(report, alone.interrupted, experiment.walk.duration_s)
+    rows = [bus_row(result), ("mode", experiment.mode), ("ended", detail)]
+    rows.append(("distance", f"{distance_m(result):.3f} m (ground truth)"))
+    click.echo(format_table(rows + rig_rows(result) + tail_rows(result)))
+    if can_log is not None:
+        click.echo(f"wrote {can_log}")
+    if summary_json is not None:
+        document = ground_truth(
+            report,
+            run_id,
+            experiment.mode,
+            experiment.walk.dt_s,
+            experiment.walk.duration_s,
+            alone.interrupted,
+        )
+        write_json_atomically(summary_json, document)
+        click.echo(f"wrote {summary_json}")
+    if kind == "interrupted":
+        raise SystemExit(130)
+    if kind not in OK_ENDS:
+        raise SystemExit(1)
