@@ -211,6 +211,9 @@ class WalkLog:
         return mean_speed_text(self.config, self.time_s, self.com_x_m, settle_s)
 
     def tracking_rms(self) -> dict[str, float]:
+        """Per output, the RMS tracking error over the walking ticks (nan: none walked)."""
+        if not self.walking.any():
+            return dict.fromkeys(OUTPUT_NAMES, float("nan"))
         error = (self.outputs - self.desired)[self.walking]
         return {
             name: float(np.sqrt(np.mean(error[:, i] ** 2))) for i, name in enumerate(OUTPUT_NAMES)

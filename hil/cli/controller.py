@@ -56,13 +56,19 @@ def bus_of_rig(document: dict[str, Any], path: Path) -> BusConfig:
         raise HilError(f"{path}: its buses are no bus config: {exc}") from exc
 
 
-def _with_rig(experiment: Experiment, document: dict[str, Any], path: Path) -> Experiment:
-    if document.get("mode") != experiment.mode:
+def _with_rig(
+    experiment: Experiment, document: dict[str, Any], path: Path, mode_given: bool
+) -> Experiment:
+    """The experiment on the rig's buses, in the rig's mode (a --mode that differs is refused)."""
+    rig_mode = document.get("mode")
+    if rig_mode not in ("lockstep", "realtime"):
+        raise HilError(f"{path}: mode {rig_mode!r} is neither lockstep nor realtime")
+    if mode_given and rig_mode != experiment.mode:
         raise ConfigError(
-            f"the rig of {path} runs {document.get('mode')}, this controller {experiment.mode}: "
-            "give the same --mode to both"
+            f"the rig of {path} runs {rig_mode}, this controller {experiment.mode}: "
+            "give both the same --mode"
         )
-    return experiment.model_copy(update={"bus": bus_of_rig(document, path)})
+    return experiment.model_copy(update={"bus": bus_of_rig(document, path), "mode": rig_mode})
 
 
 @click.command("controller")
@@ -87,6 +93,7 @@ def controller(
     udp_port: int | None,
     mode: str | None,
     duration_s: float | None,
+    startup_timeout_s: float | None,
     controller: str | None,
     speed_m_s: float | None,
     rig_file: Path | None,
@@ -99,7 +106,14 @@ def controller(
     or failed; 130 on Ctrl-C."""
     walk = {"controller": controller, "duration_s": duration_s, "speed_m_s": speed_m_s}
     experiment = load_with_options(
-        experiment_file, bus, channels, udp_port, mode, walk, "hil controller options"
+        experiment_file,
+        bus,
+        channels,
+        udp_port,
+        mode,
+        startup_timeout_s,
+        walk,
+        "hil controller options",
     )
     if can_log is not None:
         check_writable(can_log, "--can-log")
@@ -107,7 +121,7 @@ def controller(
         if bus is not None or channels or udp_port is not None:
             raise click.BadParameter("the rig file gives the bus: drop --bus/--channel/--udp-port")
         document = wait_for_rig_file(rig_file, experiment.startup_timeout_s)
-        experiment = _with_rig(experiment, document, rig_file)
+        experiment = _with_rig(experiment, document, rig_file, mode is not None)
     if experiment.bus.kind == "virtual":
         raise ConfigError(
             "the virtual bus exists inside one process: give --rig-file, or --bus udp_multicast "

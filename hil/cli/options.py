@@ -15,7 +15,7 @@ F = TypeVar("F", bound=Callable[..., Any])
 
 
 def experiment_options(command: F) -> F:
-    """EXPERIMENT_FILE, --bus, --channel, --udp-port, --mode, --duration."""
+    """EXPERIMENT_FILE, --bus, --channel, --udp-port, --mode, --duration, --startup-timeout."""
     decorators = [
         click.argument(
             "experiment_file",
@@ -47,6 +47,13 @@ def experiment_options(command: F) -> F:
         click.option(
             "--duration", "duration_s", type=float, help="Simulated seconds [default: 10]."
         ),
+        click.option(
+            "--startup-timeout",
+            "startup_timeout_s",
+            type=float,
+            help="How long a node waits for its peer's first frames, s [default: the "
+            "experiment's startup_timeout_s, 60].",
+        ),
     ]
     for decorator in reversed(decorators):
         command = decorator(command)
@@ -59,6 +66,7 @@ def load_with_options(
     channels: tuple[str, ...],
     udp_port: int | None,
     mode: str | None,
+    startup_timeout_s: float | None,
     walk: Mapping[str, object],
     what: str,
     rig: Mapping[str, object] | None = None,
@@ -91,4 +99,6 @@ def load_with_options(
     data["rig"].update({k: v for k, v in (rig or {}).items() if v is not None})
     if mode is not None:
         data["mode"] = mode
+    if startup_timeout_s is not None:
+        data["startup_timeout_s"] = startup_timeout_s
     return validate(Experiment, data, what)

@@ -52,12 +52,6 @@ def _joints(text: str | None) -> list[str] | None:
     help="Whether a fall ends the run [default: --until-fall].",
 )
 @click.option(
-    "--startup-timeout",
-    "startup_timeout_s",
-    type=click.FloatRange(min=0, min_open=True),
-    help="How long to wait for the controller's first commands, s [default: 60].",
-)
-@click.option(
     "--ready-file",
     type=click.Path(dir_okay=False, path_type=Path),
     help="Once every bus is open, write this JSON file (buses as can.Bus arguments, motors, "
@@ -81,10 +75,10 @@ def rig(
     udp_port: int | None,
     mode: str | None,
     duration_s: float | None,
+    startup_timeout_s: float | None,
     hold_s: float | None,
     lockstep_motors: str | None,
     until_fall: bool | None,
-    startup_timeout_s: float | None,
     ready_file: Path | None,
     summary_json: Path | None,
     can_log: Path | None,
@@ -104,10 +98,16 @@ def rig(
     walk = {"duration_s": duration_s, "hold_s": hold_s}
     options = {"lockstep_motors": _joints(lockstep_motors), "end_on_fall": until_fall}
     experiment = load_with_options(
-        experiment_file, bus, channels, udp_port, mode, walk, "hil rig options", options
+        experiment_file,
+        bus,
+        channels,
+        udp_port,
+        mode,
+        startup_timeout_s,
+        walk,
+        "hil rig options",
+        options,
     )
-    if startup_timeout_s is not None:
-        experiment = experiment.model_copy(update={"startup_timeout_s": startup_timeout_s})
     if experiment.bus.kind == "virtual":
         raise ConfigError(
             "the virtual bus exists inside one process: serve the rig on --bus udp_multicast or "

@@ -59,6 +59,7 @@ def run(
     udp_port: int | None,
     mode: str | None,
     duration_s: float | None,
+    startup_timeout_s: float | None,
     controller: str | None,
     speed_m_s: float | None,
     can_log: Path | None,
@@ -75,7 +76,7 @@ def run(
     run failed."""
     walk = {"controller": controller, "duration_s": duration_s, "speed_m_s": speed_m_s}
     experiment = load_with_options(
-        experiment_file, bus, channels, udp_port, mode, walk, "hil run options"
+        experiment_file, bus, channels, udp_port, mode, startup_timeout_s, walk, "hil run options"
     )
     experiment = _with_bus_physics(experiment, bitrate, faults_spec)
     if bus_plot is not None and experiment.bus.timing is None:

@@ -25,6 +25,8 @@ if TYPE_CHECKING:
     from hil.runtime.clocks import Clock
 
 BEAT_EVERY_TICKS = 100
+STOP_POLL_S = 0.05
+"""A wait for frames looks at the stop flag this often (a stop during a long wait is prompt)."""
 FREE_RUN_AFTER_LOSS_S = 0.1
 """A serving node (the rig) whose peer is lost steps on this long without commands, so that
 the drivers' command timeouts act."""
@@ -100,8 +102,9 @@ class NodeLoop:
         while not done():
             if self.stop.is_set():
                 return False
-            self.take(self.rx.poll(max(0.0, deadline - time.perf_counter())))
-            if not done() and time.perf_counter() >= deadline:
+            remaining = max(0.0, deadline - time.perf_counter())
+            self.take(self.rx.poll(min(remaining, STOP_POLL_S)))
+            if not done() and time.perf_counter() >= deadline and not self.stop.is_set():
                 raise PeerLost(f"{what} within {timeout_s:g} s: the {self._peer} is gone")
         return True
 

@@ -4,7 +4,7 @@ import threading
 import time
 import uuid
 from collections.abc import Iterator
-from contextlib import contextmanager
+from contextlib import contextmanager, suppress
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
@@ -93,6 +93,13 @@ class ServedRig:
         """After the block: the `--summary-json` document (why it ended, fell, counters)."""
         self._tap: _TruthTap | None = None
         self._opened: list[can.BusABC] = []
+        self._serving: _Serving | None = None
+
+    def stop(self) -> None:
+        """End the run now and wait for it: `report` and `summary` are filled (the `with`
+        block's end does this too)."""
+        if self._serving is not None:
+            self._serving.stop()
 
     @property
     def buses(self) -> dict[str, dict[str, Any]]:
@@ -161,6 +168,67 @@ def _experiment(
     return served
 
 
+class _Serving:
+    """The rig's thread, its stop flag and its outcome."""
+
+    def __init__(self, served: ServedRig, ports: dict[str, BusPort], run_id: str) -> None:
+        self.served = served
+        self.run_id = run_id
+        self.stop_flag = threading.Event()
+        self.ready = threading.Event()
+        self.outcome: dict[str, Any] = {}
+        self.thread = threading.Thread(
+            target=self._serve, args=(ports,), name=f"hil-rig-{run_id}", daemon=True
+        )
+
+    def _on_ready(self, loop: NodeLoop) -> None:
+        assert isinstance(loop.node, RigNode)
+        self.served._tap = _TruthTap(loop.node, loop.telemetry)
+        loop.telemetry = self.served._tap
+        self.ready.set()
+
+    def _serve(self, ports: dict[str, BusPort]) -> None:
+        experiment = self.served.experiment
+        try:
+            self.outcome["alone"] = run_alone(
+                "rig", experiment, ports, self.stop_flag, self.run_id, on_ready=self._on_ready
+            )
+        except BaseException as exc:  # re-raised in the caller's thread
+            self.outcome["error"] = exc
+            self.ready.set()
+
+    def start(self) -> None:
+        self.thread.start()
+        deadline = time.monotonic() + START_TIMEOUT_S
+        while not self.ready.wait(0.05):
+            if time.monotonic() > deadline:
+                self.stop_flag.set()
+                raise HilError(f"the rig did not come up within {START_TIMEOUT_S:g} s")
+        if "error" in self.outcome:
+            self.thread.join()
+            error = self.outcome["error"]
+            raise HilError(f"the rig failed to start: {error}") from error
+
+    def stop(self) -> None:
+        """End the run (if its duration has not), wait for it, fill the report and summary."""
+        served = self.served
+        if served.report is not None:
+            return
+        self.stop_flag.set()
+        self.thread.join(STOP_TIMEOUT_S)
+        served._close_buses()
+        if self.thread.is_alive():
+            raise HilError(f"the rig did not stop within {STOP_TIMEOUT_S:g} s")
+        if "error" in self.outcome:
+            raise HilError(f"the rig failed: {self.outcome['error']}") from self.outcome["error"]
+        alone: Alone = self.outcome["alone"]
+        walk, experiment = served.experiment.walk, served.experiment
+        served.report = alone.report
+        served.summary = ground_truth(
+            alone.report, self.run_id, experiment.mode, walk.dt_s, walk.duration_s, False
+        )
+
+
 @contextmanager
 def serve_rig(
     experiment: Experiment | Path | str | None = None,
@@ -168,9 +236,9 @@ def serve_rig(
     mode: str = "lockstep",
     **overrides: Any,
 ) -> Iterator[ServedRig]:
-    """Serve the emulated robot in a thread until the block ends (or its duration, or a fall).
-    `experiment`: an Experiment, an experiment file, or None (the walker on its gantry);
-    `overrides`: duration_s, hold_s, lockstep_motors, end_on_fall, peer_timeout_s,
+    """Serve the emulated robot in a thread until the block ends, `rig.stop()`, its duration
+    or a fall. `experiment`: an Experiment, an experiment file, or None (the walker on its
+    gantry); `overrides`: duration_s, hold_s, lockstep_motors, end_on_fall, peer_timeout_s,
     startup_timeout_s, sensor_bus, wiring, telemetry (default off). On the virtual bus a
     `can.Bus(interface="virtual", channel=...)` of this process reaches it."""
     served_experiment = _experiment(experiment, bus, mode, overrides)
@@ -180,49 +248,13 @@ def serve_rig(
     served = ServedRig(
         served_experiment, ready_description(served_experiment, bus_config, wiring, run_id)
     )
-    ports = open_ports(bus_config, "rig", served_experiment.faults)
-    stop = threading.Event()
-    ready = threading.Event()
-    outcome: dict[str, Any] = {}
-
-    def on_ready(loop: NodeLoop) -> None:
-        assert isinstance(loop.node, RigNode)
-        served._tap = _TruthTap(loop.node, loop.telemetry)
-        loop.telemetry = served._tap
-        ready.set()
-
-    def serve() -> None:
-        try:
-            outcome["alone"] = run_alone(
-                "rig", served_experiment, ports, stop, run_id, on_ready=on_ready
-            )
-        except BaseException as exc:  # re-raised in the caller's thread
-            outcome["error"] = exc
-            ready.set()
-
-    thread = threading.Thread(target=serve, name=f"hil-rig-{run_id}", daemon=True)
-    thread.start()
-    deadline = time.monotonic() + START_TIMEOUT_S
-    while not ready.wait(0.05):
-        if time.monotonic() > deadline:
-            stop.set()
-            raise HilError(f"the rig did not come up within {START_TIMEOUT_S:g} s")
-    if "error" in outcome:
-        thread.join()
-        raise HilError(f"the rig failed to start: {outcome['error']}") from outcome["error"]
+    serving = _Serving(served, open_ports(bus_config, "rig", served_experiment.faults), run_id)
+    served._serving = serving
+    serving.start()
     try:
         yield served
-    finally:
-        stop.set()
-        thread.join(STOP_TIMEOUT_S)
-        served._close_buses()
-    if thread.is_alive():
-        raise HilError(f"the rig did not stop within {STOP_TIMEOUT_S:g} s")
-    if "error" in outcome:
-        raise HilError(f"the rig failed: {outcome['error']}") from outcome["error"]
-    alone: Alone = outcome["alone"]
-    served.report = alone.report
-    walk = served_experiment.walk
-    served.summary = ground_truth(
-        alone.report, run_id, served_experiment.mode, walk.dt_s, walk.duration_s, False
-    )
+    except BaseException:
+        with suppress(HilError):  # the test's own failure is the one to see
+            serving.stop()
+        raise
+    serving.stop()
