@@ -38,7 +38,7 @@ def _joints(text: str | None) -> list[str] | None:
     "--hold-s",
     type=float,
     help="The gantry holds the torso this long, s (the run's duration or more: held throughout) "
-    "[default: the experiment's walk.hold_s, 1].",
+    "[default: the experiment's walk.hold_s, 0.3].",
 )
 @click.option(
     "--lockstep-motors",
