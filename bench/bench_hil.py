@@ -18,15 +18,16 @@ from bench.timing import machine_line
 from controller.walk_run import WalkConfig
 from hil.cli.summary import distance_m, outcome
 from hil.config.experiment import Experiment
+from hil.histogram import Histogram, summary_us
 from hil.runtime.launch import HilSession
 from hil.runtime.result import HilResult
 
 
-def _us(values_s: np.ndarray) -> str:
-    a = np.asarray(values_s) * 1e6
-    if a.size == 0:
+def _us(values_s: Histogram) -> str:
+    p50, p99, most, count = summary_us(values_s)
+    if count == 0:
         return f"{'-':>8}{'-':>8}{'-':>9}"
-    return f"{np.median(a):>8.0f}{np.percentile(a, 99):>8.0f}{a.max():>9.0f}"
+    return f"{p50:>8.0f}{p99:>8.0f}{most:>9.0f}"
 
 
 STALE_LIMIT_S = 10.0
@@ -87,21 +88,21 @@ def realtime_table(duration_s: float, dt_s: float, held: bool = False) -> None:
         f"rig step misses {rig.stats.deadline_misses} of {rig.ticks}"
     )
     print(f"{'µs':<34}{'p50':>8}{'p99':>8}{'max':>9}")
-    compute = controller.estimate_s + controller.plan_s + controller.qp_s
+    timing = controller.timing
     rows = [
         ("controller tick start lateness", stats.lateness_s),
         ("controller tick, all of it", stats.busy_s),
         ("  I/O (receive, decode, send)", stats.io_s),
-        ("  estimation (+ model terms)", controller.estimate_s),
-        ("  planning (gait, task terms)", controller.plan_s),
-        ("  QP (build + solve)", controller.qp_s[controller.qp_s > 0]),
-        ("  compute (the three above)", compute),
+        ("  estimation (+ model terms)", timing.estimate_s),
+        ("  planning (gait, task terms)", timing.plan_s),
+        ("  QP (build + solve)", timing.qp_s),
+        ("  compute (the three above)", timing.compute_s),
         ("rig step lateness", rig.stats.lateness_s),
         ("rig step (plant, sensors)", rig.stats.busy_s),
         ("latency command → torque applied", rig.latency_s),
     ]
     for name, values in rows:
-        print(f"{name:<34}{_us(np.asarray(values))}")
+        print(f"{name:<34}{_us(values)}")
 
 
 def _empty_pacer(duration_s: float, results: Any) -> None:

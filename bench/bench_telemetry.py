@@ -16,6 +16,7 @@ import numpy as np
 from bench.timing import machine_line
 from controller.walk_run import WalkConfig
 from hil.config.experiment import Experiment
+from hil.histogram import summary_us
 from hil.runtime.launch import HilSession
 from hil.telemetry.config import TelemetryConfig
 from hil.telemetry.nodes import CONTROLLER_TYPES
@@ -31,8 +32,8 @@ def _free_endpoint() -> str:
 
 
 def _row(name: str, seconds: Any) -> str:
-    a = np.asarray(seconds) * 1e6
-    return f"{name:<40}{np.median(a):>9.1f}{np.percentile(a, 99):>9.1f}{a.max():>10.0f}{a.size:>8}"
+    p50, p99, most, count = summary_us(seconds)
+    return f"{name:<40}{p50:>9.1f}{p99:>9.1f}{most:>10.0f}{count:>8}"
 
 
 def publish_cost_in_a_run(duration_s: float) -> None:
@@ -46,8 +47,8 @@ def publish_cost_in_a_run(duration_s: float) -> None:
     print(f"{'µs':<40}{'p50':>9}{'p99':>9}{'max':>10}{'n':>8}")
     print(_row("controller: 3 messages + events (+ buses)", result.controller.stats.telemetry_s))
     print(_row("rig: 2 messages + events", result.rig.stats.telemetry_s))
-    compute = result.controller.estimate_s + result.controller.plan_s + result.controller.qp_s
-    ratio = np.median(result.controller.stats.telemetry_s) / np.median(compute)
+    compute = result.controller.timing.compute_s
+    ratio = result.controller.stats.telemetry_s.percentile_s(50) / compute.percentile_s(50)
     print(f"controller publishing / controller compute (medians): {ratio:.2f}")
 
 

@@ -10,9 +10,10 @@ from collections.abc import Mapping
 import numpy as np
 from numpy.typing import NDArray
 
+from controller.records import TickRecords
 from controller.robot_description import RobotDescription
 from controller.robot_model import ModelTerms, RobotModel
-from controller.walk_run import WalkConfig, WalkLog, WalkTick
+from controller.walk_run import TICK_DTYPES, WalkConfig, WalkLog, WalkTick
 from controller.walking import WalkingController
 from motor_models.envelope import TorqueEnvelope
 
@@ -28,8 +29,10 @@ class WalkBrain:
         description: RobotDescription,
         envelope: TorqueEnvelope,
         config: WalkConfig,
+        max_records: int | None = None,
     ) -> None:
-        """`envelope`: the joints' torque-speed envelopes (`Wiring.joint_envelope()`)."""
+        """`envelope`: the joints' torque-speed envelopes (`Wiring.joint_envelope()`);
+        `max_records`: the log's capacity in ticks (`TickRecords`; None: every tick)."""
         self.config = config
         self.feet = dict(description.feet)
         self.robot = RobotModel(description)
@@ -44,8 +47,8 @@ class WalkBrain:
         )
         self.standing = True
         self._standby_q: FloatArray | None = None
-        self.ticks: list[WalkTick] = []
-        """Every tick's record, in order (`log()` makes them columns)."""
+        self.ticks = TickRecords(WalkTick, max_records, TICK_DTYPES)
+        """The ticks' records (`log()` makes them a `WalkLog`)."""
 
     @property
     def stance(self) -> str:
@@ -118,4 +121,4 @@ class WalkBrain:
     def log(self, fall_reason: str | None = None, fall_time_s: float | None = None) -> WalkLog:
         planner = self.walker.planner
         events = list(planner.state.events) if planner.state else []
-        return WalkLog.of(self.config, self.ticks, events, fall_reason, fall_time_s)
+        return WalkLog.of_records(self.config, self.ticks, events, fall_reason, fall_time_s)

@@ -2,14 +2,15 @@
 direct loop and the HIL path."""
 
 from collections.abc import Sequence
-from dataclasses import dataclass, field, fields
-from typing import Any, Literal
+from dataclasses import dataclass, field
+from typing import Literal
 
 import numpy as np
 from numpy.typing import NDArray
 from pydantic import BaseModel, Field, model_validator
 
 from controller.gait import GaitParams, StepEvent
+from controller.records import TickRecords
 from controller.settings import ControllerSettings
 from controller.walking import OUTPUT_NAMES
 from motor_models.config_io import STRICT
@@ -109,7 +110,7 @@ def mean_speed_text(
     )
 
 
-_DTYPES: dict[str, type] = {
+TICK_DTYPES: dict[str, type] = {
     "stance": np.int8,
     "qp_success": np.bool_,
     "qp_fallback": np.bool_,
@@ -192,12 +193,27 @@ class WalkLog:
         fall_time_s: float | None = None,
     ) -> "WalkLog":
         """The ticks' records as columns (empty when no tick ran)."""
-        columns: dict[str, Any] = {
-            f.name: np.asarray([getattr(t, f.name) for t in ticks], _DTYPES.get(f.name, np.float64))
-            for f in fields(WalkTick)
-        }
+        records = TickRecords(WalkTick, dtypes=TICK_DTYPES)
+        for tick in ticks:
+            records.append(tick)
+        return cls.of_records(config, records, events, fall_reason, fall_time_s)
+
+    @classmethod
+    def of_records(
+        cls,
+        config: WalkConfig,
+        records: TickRecords[WalkTick],
+        events: list[StepEvent],
+        fall_reason: str | None = None,
+        fall_time_s: float | None = None,
+    ) -> "WalkLog":
+        """The kept records' columns (every `records.stride`-th tick)."""
         return cls(
-            config, **columns, events=events, fall_reason=fall_reason, fall_time_s=fall_time_s
+            config,
+            **records.columns(),
+            events=events,
+            fall_reason=fall_reason,
+            fall_time_s=fall_time_s,
         )
 
     @property

@@ -17,6 +17,7 @@ from hil.bus.ports import open_ports
 from hil.cli.summary import summary_rows
 from hil.config.experiment import Experiment
 from hil.errors import PeerLost
+from hil.histogram import Histogram
 from hil.rig.emulator import Rig
 from hil.rig.node import RigNode, RigReport
 from hil.runtime.clocks import LockstepClock
@@ -70,7 +71,7 @@ def _rig_report(last_command_s: float | None, all_zero_s: float | None) -> RigRe
         unaddressed={},
         last_command_s=last_command_s,
         all_zero_s=all_zero_s,
-        latency_s=empty,
+        latency_s=Histogram(),
         stats=LoopStats(),
         ports={},
         command_timeout_s=TIMEOUT_S,

@@ -1,20 +1,22 @@
 """What `hil run` prints at the end: one table of the run, and (with --compare) the same
 scenario's direct loop beside it."""
 
+import math
 from collections.abc import Sequence
 
 import numpy as np
-from numpy.typing import ArrayLike
 
 from controller.walk_run import WalkConfig, WalkLog, mean_speed_m_s, mean_speed_text
+from hil.histogram import Histogram
+from hil.runtime.node import RSS_AFTER_TICKS, LoopStats
 from hil.runtime.result import HilResult
 
 
-def _percentiles_us(values_s: ArrayLike) -> str:
-    a = np.asarray(values_s, dtype=np.float64) * 1e6
-    if a.size == 0:
+def _percentiles_us(values_s: Histogram) -> str:
+    if values_s.count == 0:
         return "-"
-    return f"p50 {np.median(a):.0f}, p99 {np.percentile(a, 99):.0f}, max {a.max():.0f} µs"
+    p50, p99 = values_s.percentile_s(50) * 1e6, values_s.percentile_s(99) * 1e6
+    return f"p50 {p50:.0f}, p99 {p99:.0f}, max {values_s.max_s * 1e6:.0f} µs"
 
 
 def distance_m(result: HilResult) -> float:
@@ -111,11 +113,11 @@ def controller_rows(result: HilResult) -> list[tuple[str, str]]:
     log = controller.walk
     rows = [("steps", str(len(log.events)))]
     rows += [(f"RMS {name}", f"{v:.4f}") for name, v in log.tracking_rms().items()]
-    compute = controller.estimate_s + controller.plan_s + controller.qp_s
-    rows.append(("tick compute", _percentiles_us(compute)))
-    rows.append(("  estimate", _percentiles_us(controller.estimate_s)))
-    rows.append(("  plan", _percentiles_us(controller.plan_s)))
-    rows.append(("  QP", _percentiles_us(controller.qp_s[controller.qp_s > 0])))
+    timing = controller.timing
+    rows.append(("tick compute", _percentiles_us(timing.compute_s)))
+    rows.append(("  estimate", _percentiles_us(timing.estimate_s)))
+    rows.append(("  plan", _percentiles_us(timing.plan_s)))
+    rows.append(("  QP", _percentiles_us(timing.qp_s)))
     if result.experiment.mode == "realtime":
         stats = controller.stats
         ticks = max(controller.ticks, 1)
@@ -175,6 +177,17 @@ def rig_rows(result: HilResult) -> list[tuple[str, str]]:
     return rows
 
 
+def memory_text(stats: LoopStats) -> str:
+    """RSS after the first ticks and at the end, and (a run of a minute or more) the growth per
+    minute of wall time."""
+    grown_mb, minutes = stats.rss_end_mb - stats.rss_start_mb, stats.rss_minutes
+    rate = f", {grown_mb / minutes:+.2f} MB/min" if minutes >= 1.0 else ""
+    return (
+        f"RSS {stats.rss_start_mb:.1f} MB after {RSS_AFTER_TICKS} ticks, "
+        f"{stats.rss_end_mb:.1f} MB at the end ({grown_mb:+.1f} MB in {minutes:.1f} min{rate})"
+    )
+
+
 def tail_rows(result: HilResult) -> list[tuple[str, str]]:
     """Datagrams that were no CAN frame, telemetry cost, wall time."""
     rows = []
@@ -190,6 +203,13 @@ def tail_rows(result: HilResult) -> list[tuple[str, str]]:
         if report is not None and report.stats.telemetry_s:
             rows.append((f"telemetry ({role})", _percentiles_us(report.stats.telemetry_s)))
     walk = result.experiment.walk
+    shared = result.bus.kind == "virtual" and result.rig is not None
+    for role, report in (("controller", result.controller), ("rig", result.rig)):
+        if report is not None and math.isfinite(report.stats.rss_start_mb):
+            text = memory_text(report.stats)
+            rows.append(
+                (f"memory ({role})", text + (" (one process: both nodes)" if shared else ""))
+            )
     rows.append(("wall time", f"{result.wall_s:.1f} s for {walk.duration_s:g} s simulated"))
     return rows
 

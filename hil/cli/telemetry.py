@@ -7,8 +7,8 @@ import time
 from pathlib import Path
 
 import click
-import numpy as np
 
+from hil.histogram import summary_us
 from hil.telemetry.config import check_endpoint
 from hil.telemetry.record import read_recording, record
 from hil.telemetry.schema import to_json_values
@@ -100,9 +100,7 @@ def stats(connect: tuple[str, ...], key: str, duration_s: float | None) -> None:
             f"{'lat p50 µs':>11}{'p99 µs':>9}"
         )
         for name, a in sorted(subscription.accounts.items()):
-            latency = np.asarray(a.latency_s) * 1e6
-            p50 = np.median(latency) if latency.size else float("nan")
-            p99 = np.percentile(latency, 99) if latency.size else float("nan")
+            p50, p99, _, _ = summary_us(a.latency_s)
             click.echo(
                 f"{name:<34}{a.count:>8}{a.rate_hz():>8.1f}{a.gaps:>6}{a.lost:>6}"
                 f"{a.bad:>5}{p50:>11.0f}{p99:>9.0f}"

@@ -21,6 +21,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from controller.outputs import pitch_rad
+from controller.records import TickRecords
 from controller.walk_run import WalkConfig
 from hil.bus.timing.faults import DriverFault
 from hil.config.wiring import Wiring
@@ -55,6 +56,7 @@ class Rig:
         config: WalkConfig,
         sensor_bus: str,
         driver_faults: tuple[DriverFault, ...] = (),
+        max_records: int | None = None,
     ) -> None:
         self.wiring = wiring
         self.config = config
@@ -72,8 +74,8 @@ class Rig:
         self._measured = self.plant.measure()
         self.tick = 0
         self.sequence = 0
-        self.ticks: list[RigTick] = []
-        """Every tick's record, in order."""
+        self.ticks = TickRecords(RigTick, max_records)
+        """The ticks' records (`TickRecords`: fixed memory with `max_records`)."""
         self.fall_reason: str | None = None
         self.unaddressed: Counter[str] = Counter()
         """Frames on a bus that no driver there is addressed by, per `bus:0xID`."""
@@ -193,6 +195,12 @@ class Rig:
         mujoco.mju_quat2Mat(rotation, self._measured.imu_orientation_wxyz)
         com_z = float(self.plant.com_position_m[2])
         self.fall_reason = self.scenario.fall(com_z, pitch_rad(rotation.reshape(3, 3)))
+
+    @property
+    def applied_torque_nm(self) -> FloatArray:
+        """The joint torques applied over the latest step (zeros before the first)."""
+        last = self.ticks.last
+        return np.zeros(len(self.drivers)) if last is None else last.torque_nm
 
     @property
     def measured(self) -> Measurements:

@@ -5,8 +5,7 @@ driver its end state and counters (commands, clipped, timeouts, faults, malforme
 from dataclasses import asdict
 from typing import Any
 
-import numpy as np
-
+from hil.histogram import Histogram
 from hil.rig.node import RigReport
 
 TRAJECTORY_PERIOD_S = 0.01
@@ -38,11 +37,14 @@ def _trajectory(report: RigReport, dt_s: float) -> dict[str, list[float]]:
     }
 
 
-def _percentiles_us(values_s: np.ndarray) -> dict[str, float] | None:
-    if values_s.size == 0:
+def _percentiles_us(values_s: Histogram) -> dict[str, float] | None:
+    if values_s.count == 0:
         return None
-    a = values_s * 1e6
-    return {"p50": float(np.median(a)), "p99": float(np.percentile(a, 99)), "max": float(a.max())}
+    return {
+        "p50": values_s.percentile_s(50) * 1e6,
+        "p99": values_s.percentile_s(99) * 1e6,
+        "max": values_s.max_s * 1e6,
+    }
 
 
 def ground_truth(

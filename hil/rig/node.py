@@ -2,7 +2,7 @@
 its sensor nodes publish, its plant steps. What the runtime sees of the emulated robot."""
 
 from collections.abc import Callable
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -10,9 +10,10 @@ import numpy as np
 from hil.bus.can_log import CanLog
 from hil.bus.ports import BusPort
 from hil.config.experiment import Experiment
-from hil.rig.emulator import Rig, RigTick
+from hil.histogram import Histogram
+from hil.rig.emulator import Rig
 from hil.runtime.loop import NodeLoop
-from hil.runtime.node import LoopStats, NodeError, Outgoing, StopFlag
+from hil.runtime.node import NODE_RECORDS, LoopStats, NodeError, Outgoing, StopFlag
 from hil.telemetry.nodes import RIG_TYPES
 from hil.telemetry.publisher import node_publisher
 from hil.telemetry.rig import RigTelemetry
@@ -150,9 +151,8 @@ class RigNode:
         return ends
 
     def ground_truth(self) -> dict[str, np.ndarray]:
-        """The rig's tick records as columns (`RigTick`'s fields)."""
-        ticks = self.rig.ticks
-        return {f.name: np.asarray([getattr(t, f.name) for t in ticks]) for f in fields(RigTick)}
+        """The rig's kept tick records as columns (`RigTick`'s fields)."""
+        return self.rig.ticks.columns()
 
 
 @dataclass
@@ -173,7 +173,7 @@ class RigReport:
     all_zero_s: float | None
     """First rig time after the last command frame at which every driver's torque was zero
     (timed out or out of motor mode); None while any still drives."""
-    latency_s: np.ndarray
+    latency_s: Histogram
     """Real time: command frame's bus timestamp → the plant step that applies it."""
     stats: LoopStats
     ports: dict[str, dict[str, int]]
@@ -196,7 +196,8 @@ def rig_loop(
     """The rig of an experiment on its ports, with its telemetry (and a CAN log of what it
     received and sent, for a rig run alone)."""
     wiring = experiment.load_wiring()
-    rig = Rig(wiring, experiment.walk, experiment.sensor_bus_of(wiring), experiment.faults.drivers)
+    sensor_bus = experiment.sensor_bus_of(wiring)
+    rig = Rig(wiring, experiment.walk, sensor_bus, experiment.faults.drivers, NODE_RECORDS)
     publisher = node_publisher(experiment, wiring, "rig", RIG_TYPES, run_id)
     telemetry = RigTelemetry(publisher, rig) if publisher is not None else None
     node = RigNode(rig, experiment.gating_joints(wiring), experiment.rig.end_on_fall)
@@ -217,7 +218,7 @@ def rig_report(loop: NodeLoop) -> RigReport:
         unaddressed=dict(rig.unaddressed),
         last_command_s=node.last_command_s,
         all_zero_s=node.all_zero_s,
-        latency_s=np.asarray(loop.latency_s),
+        latency_s=loop.latency_s,
         stats=loop.stats,
         ports=loop.port_counters(),
         events=list(rig.events),

@@ -19,8 +19,10 @@ from controller.estimation import LegOdometry
 from controller.walk_brain import WalkBrain
 from controller.walk_run import WalkConfig, WalkTick
 from hil.config.wiring import Wiring
+from hil.histogram import Histogram
 from hil.robot.link_health import DEFAULT_STALE_LIMIT_S, LinkHealth
 from hil.robot.motor_client import MotorClient, make_client
+from hil.runtime.node import NODE_RECORDS
 from motor_models.errors import ProtocolError
 from motor_models.frames import CanFrame, FrameLike
 from motor_models.protocols.sensors import (
@@ -55,6 +57,25 @@ class ControllerCounters:
     last_error: str = ""
 
 
+class TickTiming:
+    """Where each computed tick's time went, as histograms (fixed memory however long the run):
+    estimation, planning, the QP (ticks that solved one) and the sum."""
+
+    def __init__(self) -> None:
+        self.estimate_s = Histogram()
+        self.plan_s = Histogram()
+        self.qp_s = Histogram()
+        self.compute_s = Histogram()
+
+    def add(self, tick: "ControllerTick") -> None:
+        qp_s = tick.walk.qp_time_s
+        self.estimate_s.add(tick.estimate_s)
+        self.plan_s.add(tick.plan_s)
+        if qp_s > 0:
+            self.qp_s.add(qp_s)
+        self.compute_s.add(tick.estimate_s + tick.plan_s + qp_s)
+
+
 @dataclass(frozen=True, slots=True)
 class ControllerTick:
     """One computed tick of the controller node, the record its report and telemetry read: the
@@ -85,7 +106,7 @@ class ControllerNode:
         self.dt_s = config.dt_s
         self._cycles = 0
         description = wiring.description
-        self.brain = WalkBrain(description, wiring.joint_envelope(), config)
+        self.brain = WalkBrain(description, wiring.joint_envelope(), config, NODE_RECORDS)
         self.clients = [make_client(joint) for joint in wiring.joints]
         self._clients_on = {
             bus: [c for c in self.clients if c.joint.bus == bus] for bus in wiring.buses
@@ -107,8 +128,9 @@ class ControllerNode:
         self._answered: set[int] = set()
         self._imu_fresh = self._contact_fresh = False
         self.counters = ControllerCounters()
-        self.ticks: list[ControllerTick] = []
-        """Every computed tick's record, in order."""
+        self.last: ControllerTick | None = None
+        """The latest computed tick's record (telemetry reads it)."""
+        self.timing = TickTiming()
         self.health = LinkHealth([j.joint for j in wiring.joints], stale_limit_s)
         self._last_tau = np.zeros(len(self.clients))
 
@@ -251,7 +273,8 @@ class ControllerNode:
         done = time.perf_counter()
         positions = np.array([s.position_rad for s in states if s is not None])
         plan_s = done - estimated - walk.qp_time_s
-        self.ticks.append(ControllerTick(walk, positions, estimated - started, plan_s))
+        self.last = ControllerTick(walk, positions, estimated - started, plan_s)
+        self.timing.add(self.last)
         reported = [
             s.torque_nm if s is not None and fresh else float("nan")
             for s, fresh in zip(states, answered, strict=True)

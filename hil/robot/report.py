@@ -4,14 +4,12 @@ from collections.abc import Callable
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
-import numpy as np
-
 from controller.walk_run import WalkLog
 from hil.bus.can_log import CanLog
 from hil.bus.ports import BusPort
 from hil.bus.timing.load import BusLoad
 from hil.config.experiment import Experiment
-from hil.robot.node import ControllerNode
+from hil.robot.node import ControllerNode, TickTiming
 from hil.runtime.loop import NodeLoop
 from hil.runtime.node import LoopStats, NodeError, StopFlag
 from hil.telemetry.controller import ControllerTelemetry
@@ -23,9 +21,8 @@ from hil.telemetry.publisher import node_publisher
 class ControllerReport:
     ticks: int
     walk: WalkLog
-    estimate_s: np.ndarray
-    plan_s: np.ndarray
-    qp_s: np.ndarray
+    timing: TickTiming
+    """Per computed tick: estimation, planning, QP (ticks that solved one), their sum."""
     counters: dict[str, object]
     stats: LoopStats
     ports: dict[str, dict[str, int]]
@@ -68,9 +65,7 @@ def controller_report(loop: NodeLoop) -> ControllerReport:
     return ControllerReport(
         ticks=loop.ticks,
         walk=node.brain.log(),
-        estimate_s=np.asarray([t.estimate_s for t in node.ticks]),
-        plan_s=np.asarray([t.plan_s for t in node.ticks]),
-        qp_s=np.asarray([t.walk.qp_time_s for t in node.ticks]),
+        timing=node.timing,
         counters=asdict(node.counters),
         stats=loop.stats,
         ports=loop.port_counters(),

@@ -209,7 +209,7 @@ class RealtimeClock(Clock):
             if remaining <= 0.0 or time.perf_counter() >= tick_deadline:
                 break
         began = time.perf_counter()
-        stats.lateness_s.append(began - tick_deadline)
+        stats.lateness_s.add(began - tick_deadline)
         if began - tick_deadline > RIG_MAX_LAG_S:  # a stall: the plant's time slips instead
             behind = int((began - tick_deadline) / dt)
             self._start[key] += behind * dt
@@ -220,7 +220,7 @@ class RealtimeClock(Clock):
         loop.send(node.cycle(time_s), time_s)
         loop.send(node.publish(), time_s)
         busy = time.perf_counter() - began
-        stats.busy_s.append(busy)
+        stats.busy_s.add(busy)
         if began + busy > tick_deadline + dt:
             stats.deadline_misses += 1
         carry_on = loop.after_cycle(time_s)
@@ -235,7 +235,7 @@ class RealtimeClock(Clock):
         scheduled = start + k * dt
         sleep_until(scheduled)
         began = time.perf_counter()
-        stats.lateness_s.append(began - scheduled)
+        stats.lateness_s.add(began - scheduled)
         loop.take(loop.rx.drain())
         loop.flush(k * dt)
         received = time.perf_counter()
@@ -245,8 +245,8 @@ class RealtimeClock(Clock):
         sent = time.perf_counter()
         carry_on = loop.after_cycle(k * dt)
         ended = time.perf_counter()
-        stats.io_s.append((received - began) + (sent - computed))
-        stats.busy_s.append(ended - began)
+        stats.io_s.add((received - began) + (sent - computed))
+        stats.busy_s.add(ended - began)
         if ended > scheduled + dt:
             stats.deadline_misses += 1
         k += 1

@@ -19,7 +19,17 @@ from hil.bus.can_log import CanLog
 from hil.bus.ports import BusPort
 from hil.bus.receiver import Receiver
 from hil.errors import HilError, PeerLost
-from hil.runtime.node import LoopStats, Node, NodeError, Outgoing, Received, StopFlag
+from hil.histogram import Histogram
+from hil.runtime.node import (
+    RSS_AFTER_TICKS,
+    LoopStats,
+    Node,
+    NodeError,
+    Outgoing,
+    Received,
+    StopFlag,
+    rss_mb,
+)
 
 if TYPE_CHECKING:
     from hil.runtime.clocks import Clock
@@ -62,10 +72,11 @@ class NodeLoop:
         self.stats = LoopStats()
         self.ticks = 0
         self.error: NodeError | None = None
-        self.latency_s: list[float] = []
+        self.latency_s = Histogram()
         """Real time: a received frame's bus timestamp → the tick that acts on it."""
         self._order = {bus: i for i, bus in enumerate(ports)}
         self._unlogged: Received = []
+        self._rss_since = time.monotonic()
 
     # --- frames ------------------------------------------------------------------------------
     def send(self, outgoing: Outgoing, time_s: float) -> None:
@@ -118,8 +129,10 @@ class NodeLoop:
         if self.telemetry is not None:
             started = time.perf_counter()
             self.telemetry.after_tick(time_s, self.ports)
-            self.stats.telemetry_s.append(time.perf_counter() - started)
+            self.stats.telemetry_s.add(time.perf_counter() - started)
         self.ticks += 1
+        if self.ticks == RSS_AFTER_TICKS:
+            self.stats.rss_start_mb, self._rss_since = rss_mb(), time.monotonic()
         if self.beat is not None and self.ticks % BEAT_EVERY_TICKS == 0:
             self.beat(self.ticks)
         if self.node.finished(time_s):
@@ -179,6 +192,8 @@ def run_loops(loops: list[NodeLoop], clock: "Clock", n_ticks: int) -> None:
                 loop.free_run(FREE_RUN_AFTER_LOSS_S)
             if loop.log is not None:
                 loop.log.close()
+            loop.stats.rss_end_mb = rss_mb()
+            loop.stats.rss_minutes = (time.monotonic() - loop._rss_since) / 60.0
 
 
 def _lost_peer(loop: NodeLoop) -> bool:

@@ -15,13 +15,22 @@ path), `ready` (the peer has been heard: real time starts ticking), `gated` (loc
 input of this tick is in) and `finished(time_s)` (the node's own reason to end the run).
 """
 
+import math
+import os
 import traceback
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Protocol
 
 import can
 
+from hil.histogram import Histogram
 from motor_models.frames import CanFrame, FrameLike
+
+NODE_RECORDS = 1 << 15
+"""The tick records a node keeps for its report: every tick of a run up to 32.8 s at 1 kHz,
+a longer run's spread evenly over it (`controller.records.TickRecords`), in fixed memory; the
+full record of a long run is its telemetry (`--record`)."""
 
 Outgoing = list[tuple[str, CanFrame]]
 """(logical bus, frame) pairs to send, in order."""
@@ -95,17 +104,38 @@ class NodeError:
 
 @dataclass
 class LoopStats:
-    """Timing of one node's loop (real time), seconds."""
+    """Timing of one node's loop (real time), seconds, as histograms (fixed memory)."""
 
-    lateness_s: list[float] = field(default_factory=list)
+    lateness_s: Histogram = field(default_factory=Histogram)
     """How late each tick started against its absolute deadline (tick jitter)."""
-    busy_s: list[float] = field(default_factory=list)
+    busy_s: Histogram = field(default_factory=Histogram)
     """Time from tick start to all frames sent."""
-    io_s: list[float] = field(default_factory=list)
+    io_s: Histogram = field(default_factory=Histogram)
     """Receive, decode and send within the tick."""
     deadline_misses: int = 0
     """Ticks that ended after the next tick's deadline."""
     skipped_ticks: int = 0
     """Ticks dropped to catch up after a long stall."""
-    telemetry_s: list[float] = field(default_factory=list)
+    telemetry_s: Histogram = field(default_factory=Histogram)
     """Publishing this tick's telemetry."""
+    rss_start_mb: float = math.nan
+    """The process's resident memory after the first `RSS_AFTER_TICKS` ticks (set up, records
+    allocated, caches warm)."""
+    rss_end_mb: float = math.nan
+    """... and after the last tick."""
+    rss_minutes: float = math.nan
+    """Wall time between the two measurements, minutes."""
+
+
+RSS_AFTER_TICKS = 100
+
+
+def rss_mb() -> float:
+    """This process's resident set size now, MB (Linux: /proc/self/statm; else the peak)."""
+    try:
+        resident_pages = int(Path("/proc/self/statm").read_text().split()[1])
+    except OSError:
+        import resource
+
+        return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+    return resident_pages * os.sysconf("SC_PAGE_SIZE") / 1e6

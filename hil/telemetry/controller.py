@@ -24,11 +24,11 @@ class ControllerTelemetry(NodeTelemetry):
         """This tick's record, when the node computed one (not before every motor is heard,
         nor after a failed joint: then only events and bus statistics)."""
         node, publish = self.node, self.publisher.publish
-        ticks = node.ticks
-        fresh = bool(ticks) and ticks[-1].walk.time_s == time_s
-        if fresh:
-            self._tick(ticks[-1])
-        self._events(time_s, fresh and ticks[-1].walk.qp_fallback)
+        last = node.last
+        fresh = last is not None and last.walk.time_s == time_s
+        if last is not None and fresh:
+            self._tick(last)
+        self._events(time_s, last is not None and fresh and last.walk.qp_fallback)
         self._ticks += 1
         if self._ticks % BUS_STATS_EVERY == 0:
             publish(

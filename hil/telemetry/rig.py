@@ -29,7 +29,7 @@ class RigTelemetry(NodeTelemetry):
             DRIVERS.name,
             time_s,
             {
-                "torque_applied_nm": rig.ticks[-1].torque_nm,
+                "torque_applied_nm": rig.applied_torque_nm,
                 "temperature_c": temperature,
                 "active": [int(d.active) for d in drivers],
                 "clipped": [d.counters.clipped for d in drivers],

@@ -14,6 +14,7 @@ from dataclasses import dataclass, field
 
 import zenoh
 
+from hil.histogram import Histogram
 from hil.telemetry.config import open_session
 from hil.telemetry.schema import Telemetry, TelemetryError, decode
 
@@ -29,7 +30,7 @@ class KeyAccount:
     last_sequence: int | None = None
     first_arrival_s: float = 0.0
     last_arrival_s: float = 0.0
-    latency_s: list[float] = field(default_factory=list)
+    latency_s: Histogram = field(default_factory=Histogram)
     """Publisher's wall clock → arrival here (same host: one clock)."""
 
     def rate_hz(self) -> float:
@@ -121,7 +122,7 @@ class Subscription:
                 account.lost += message.sequence  # messages before the first one seen
         account.last_arrival_s = arrival_s
         account.count += 1
-        account.latency_s.append((now_ns - message.time_ns) * 1e-9)
+        account.latency_s.add((now_ns - message.time_ns) * 1e-9)
         return Arrival(key, message, now_ns)
 
     def close(self) -> None:

@@ -63,13 +63,13 @@ class _TruthTap:
 
     def after_tick(self, time_s: float, ports: dict[str, BusPort]) -> None:
         rig = self.node.rig
-        measured, last = rig.measured, rig.ticks[-1]
+        measured = rig.measured
         self.latest = LiveTruth(
             rig.time_s,
             rig.plant.base_position_m.copy(),
             measured.joint_position_rad.copy(),
             measured.joint_velocity_rad_s.copy(),
-            last.torque_nm.copy(),
+            rig.applied_torque_nm.copy(),
             rig.fall_reason,
         )
         if self.inner is not None:

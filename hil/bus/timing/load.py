@@ -12,7 +12,7 @@ __all__ = ["WINDOW_S", "BusLoad", "BusTrace", "bus_load"]
 @dataclass(frozen=True)
 class BusTrace:
     """The load over time, per `WINDOW_S` window, and the delivered frames' latencies as a
-    histogram (`LatencyHistogram`'s 0.2 % bins, lowest to highest occupied)."""
+    histogram (`hil.histogram.Histogram`'s 0.2 % bins, lowest to highest occupied)."""
 
     window_start_s: np.ndarray
     load: np.ndarray

@@ -9,7 +9,6 @@ before a call are arbitrated together, which is how frames queued in the same in
 Not thread-safe by itself: `TimedBus` holds `lock` around every call.
 """
 
-import math
 import threading
 from array import array
 from collections import deque
@@ -22,6 +21,7 @@ import numpy as np
 
 from hil.bus.timing.faults import LinkFaults
 from hil.bus.timing.frame_bits import FrameBits, frame_bits
+from hil.histogram import Histogram
 from motor_models.frames import FrameLike
 
 ERROR_FRAME_BITS = 17
@@ -66,14 +66,6 @@ class Queued:
 
 WINDOW_S = 0.01
 """The load-over-time window: `BusStats` sums the bits of the frames ending in each."""
-LATENCY_FLOOR_S = 1e-6
-LATENCY_BIN_RATIO = 1.002
-"""Latency histogram bins: bin i holds [floor · ratio^i, floor · ratio^(i+1)), each 0.2 %
-wider than the one below (a percentile read off it is within 0.1 % of the exact one: 0.2 µs
-at 200 µs), 347 bins a factor of 2."""
-_LOG_RATIO = math.log(LATENCY_BIN_RATIO)
-_LATENCY_CHUNK = 256
-"""Bins the histogram grows by, at least, when a latency falls outside its range."""
 
 
 class WindowBits:
@@ -101,67 +93,6 @@ class WindowBits:
         return np.array(self._bits, dtype=np.int64)
 
 
-class LatencyHistogram:
-    """Latencies counted in geometric bins (`LATENCY_BIN_RATIO`), kept from the lowest bin seen
-    to the highest: its size follows the latencies' range (8 bytes a bin, ~2.8 kB a factor of
-    2), not the number of frames. Count, minimum and maximum are exact."""
-
-    def __init__(self) -> None:
-        self.count = 0
-        self.min_s = math.inf
-        self.max_s = -math.inf
-        self._low = 0
-        """Bin index of `_counts[0]`."""
-        self._counts = array("q")
-
-    def add(self, latency_s: float) -> None:
-        index = int(math.log(max(latency_s, LATENCY_FLOOR_S) / LATENCY_FLOOR_S) // _LOG_RATIO)
-        at = index - self._low
-        counts = self._counts
-        if self.count == 0:
-            self._low, at = index - _LATENCY_CHUNK // 2, _LATENCY_CHUNK // 2
-            counts.frombytes(bytes(8 * _LATENCY_CHUNK))
-        elif at < 0:  # grown by a chunk at least, so that a slow drift is not a copy a frame
-            extra = max(-at, _LATENCY_CHUNK)
-            self._counts = counts = array("q", bytes(8 * extra)) + counts
-            self._low -= extra
-            at += extra
-        elif at >= len(counts):
-            counts.frombytes(bytes(8 * max(at + 1 - len(counts), _LATENCY_CHUNK)))
-        counts[at] += 1
-        self.count += 1
-        if latency_s < self.min_s:
-            self.min_s = latency_s
-        if latency_s > self.max_s:
-            self.max_s = latency_s
-
-    def bins(self) -> tuple[np.ndarray, np.ndarray]:
-        """(edges (n + 1,), counts (n,)) from the lowest occupied bin to the highest."""
-        if self.count == 0:
-            return np.zeros(0), np.zeros(0, dtype=np.int64)
-        counts = np.array(self._counts, dtype=np.int64)
-        occupied = np.flatnonzero(counts)
-        first, last = int(occupied[0]), int(occupied[-1])
-        index = np.arange(self._low + first, self._low + last + 2)
-        edges = LATENCY_FLOOR_S * LATENCY_BIN_RATIO ** index.astype(np.float64)
-        return edges, counts[first : last + 1]
-
-    def percentile_s(self, q: float) -> float:
-        """As `np.percentile(latencies, q)` (linear between the order statistics), each order
-        statistic read as its bin's geometric centre; inside [min, max]. 0 with no latency."""
-        if self.count == 0:
-            return 0.0
-        edges, counts = self.bins()
-        centres = np.sqrt(edges[:-1] * edges[1:])
-        cumulative = np.cumsum(counts)
-        rank = q / 100.0 * (self.count - 1)
-        below = math.floor(rank)
-        ranks = np.array([below, min(below + 1, self.count - 1)])
-        lo, hi = centres[np.searchsorted(cumulative, ranks, side="right")]
-        value = float(lo + (rank - below) * (hi - lo))
-        return min(max(value, self.min_s), self.max_s)
-
-
 @dataclass
 class BusStats:
     """What the bus carried, for the run summary: counters, bits per `WINDOW_S` window and a
@@ -186,7 +117,7 @@ class BusStats:
     receives on the wrapped bus that failed; `last_transport_error` says why."""
     last_transport_error: str = ""
     max_queue: int = 0
-    latency: LatencyHistogram = field(default_factory=LatencyHistogram)
+    latency: Histogram = field(default_factory=Histogram)
     """Per delivered frame of this process's nodes: queued → last bit received."""
     window_bits: WindowBits = field(default_factory=WindowBits)
     """Per frame carried to its end (heard or dropped, any process's): its bits, in the window
