@@ -62,6 +62,16 @@ class RobotDescription(BaseModel):
     def model_format(self) -> str:
         return "urdf" if self.model.suffix.lower() == ".urdf" else "mjcf"
 
+    def body_names(self) -> set[str]:
+        """The rigid bodies of the model file (MJCF bodies, URDF links), read from its XML:
+        what a push may name, known before any simulator loads."""
+        try:
+            root = ET.parse(self.model).getroot()
+        except (OSError, ET.ParseError) as exc:
+            raise ConfigError(f"{self.model}: cannot read the model: {exc}") from exc
+        tag = "link" if self.model_format == "urdf" else "body"
+        return {name for element in root.iter(tag) if (name := element.get("name"))}
+
 
 EXAMPLE_ROBOT_DATA = "example-robot-data:"
 """Prefix of model paths inside the example-robot-data wheel (its robots/ folder)."""

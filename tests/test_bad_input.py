@@ -89,6 +89,12 @@ CASES: list[tuple[str, dict[str, str], list[str], str]] = [
         "e.yaml: walk.pushes.0.force_n: Input should be a finite number",
     ),
     (
+        "push on no such body",
+        {"e.yaml": "walk: {pushes: [{time_s: 1, force_n: 50, body: nose}]}\n"},
+        ["run", "e.yaml"],
+        "walk.pushes.0.body: no body 'nose' in robot.xml (bodies: left_femur, left_tibia,",
+    ),
+    (
         "standby kp nan",
         {"e.yaml": "walk: {standby_kp_nm_per_rad: .nan}\n"},
         ["run", "e.yaml"],

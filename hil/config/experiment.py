@@ -86,8 +86,20 @@ class Experiment(BaseModel):
             )
         _check_sensor_ids(wiring, self.sensor_bus_of(wiring))
         self._check_faults(wiring)
+        self._check_pushes(wiring)
         self.gating_joints(wiring)
         return wiring
+
+    def _check_pushes(self, wiring: Wiring) -> None:
+        if not self.walk.pushes:
+            return
+        bodies = wiring.description.body_names()
+        for i, push in enumerate(self.walk.pushes):
+            if push.body not in bodies:
+                raise ConfigError(
+                    f"walk.pushes.{i}.body: no body {push.body!r} in "
+                    f"{wiring.description.model.name} (bodies: {', '.join(sorted(bodies))})"
+                )
 
     def gating_joints(self, wiring: Wiring) -> tuple[int, ...]:
         """Indices (wiring order) of the drivers that gate a lock-step tick."""
