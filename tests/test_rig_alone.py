@@ -67,31 +67,40 @@ def test_rig_and_controller_alone_give_hil_runs_can_log_byte_for_byte(tmp_path: 
     assert len(together.read_bytes().splitlines()) > 100_000
 
 
-def test_the_external_example_holds_the_walker_against_hil_rig(tmp_path: Path) -> None:
+@pytest.mark.parametrize("mode", ["lockstep", "realtime"])
+def test_the_external_example_holds_the_walker_against_hil_rig(mode: str, tmp_path: Path) -> None:
+    """Lock-step: the rig steps once per set of commands (3000 cycles); real time: at 1 kHz on
+    its own clock while the example paces itself (1 s), and the rig ends once every driver
+    has left motor mode."""
     ready, summary = tmp_path / "rig.json", tmp_path / "summary.json"
     rig = _start(
-        *HIL, "rig", "--bus", "udp_multicast", "--duration", "30", "--hold-s", "30",
-        "--ready-file", str(ready), "--summary-json", str(summary),
+        *HIL, "rig", "--bus", "udp_multicast", "--mode", mode, "--duration", "30",
+        "--hold-s", "30", "--ready-file", str(ready), "--summary-json", str(summary),
     )  # fmt: skip
+    hold_s = "3" if mode == "lockstep" else "1"
     try:
-        example = _start(sys.executable, str(EXAMPLE), "--ready-file", str(ready), "--kp", "400")
+        example = _start(
+            sys.executable, str(EXAMPLE), "--ready-file", str(ready), "--kp", "400",
+            "--hold-s", hold_s,
+        )  # fmt: skip
         out, err = _finish(example)
     finally:
         rig_out, rig_err = _finish(rig)
     assert example.returncode == 0, (out, err)
     held = json.loads(out.strip().splitlines()[-1])
-    assert held["cycles"] == 3000
+    cycles = round(float(hold_s) * 1000)
+    assert held["cycles"] == cycles
     for name, motor in held["motors"].items():
         assert motor["missing_replies"] == 0 and motor["exit_answered"], name
         assert motor["max_error_rad"] < 0.04, name  # the legs carry part of the weight
-    # the controller left motor mode and went quiet: the rig's normal end
+    # the controller left motor mode (and, in lock-step, went quiet): the rig's normal end
     assert rig.returncode == 0, (rig_out, rig_err)
     truth = json.loads(summary.read_text())
     assert truth["ended"]["reason"] == "controller_done", truth["ended"]
     assert not truth["fell"]
     for name, driver in truth["drivers"].items():
         assert not driver["in_motor_mode"], name
-        assert driver["counters"]["commands"] == 3000, name
+        assert driver["counters"]["commands"] == cycles, name
         assert driver["counters"]["malformed"] == 0, name
 
 

@@ -170,7 +170,9 @@ def rig(
         time.perf_counter() - started,
         alone.interrupted,
     )
-    kind, detail = end_reason(report, alone.interrupted, experiment.walk.duration_s)
+    kind, detail = end_reason(
+        report, alone.interrupted, experiment.walk.duration_s, experiment.walk.dt_s
+    )
     rows = [bus_row(result), ("mode", experiment.mode), ("ended", detail)]
     rows.append(("distance", f"{distance_m(result):.3f} m (ground truth)"))
     click.echo(format_table(rows + rig_rows(result) + tail_rows(result)))

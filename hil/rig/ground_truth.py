@@ -12,8 +12,12 @@ TRAJECTORY_PERIOD_S = 0.01
 """The base path in the document is sampled at 100 Hz (the recording has every tick)."""
 
 
-def end_reason(report: RigReport, interrupted: bool, duration_s: float) -> tuple[str, str]:
-    """(kind, sentence): interrupted, fell, controller_done, controller_lost, failed, duration."""
+def end_reason(
+    report: RigReport, interrupted: bool, duration_s: float, dt_s: float
+) -> tuple[str, str]:
+    """(kind, sentence): interrupted, fell, controller_done (lock-step: every driver out of
+    motor mode, then silence; real time: the rig ends once none is in motor mode),
+    controller_lost, failed, duration."""
     if interrupted:
         return "interrupted", "Ctrl-C"
     if report.fall_reason is not None and report.fall_time_s is not None:
@@ -25,6 +29,8 @@ def end_reason(report: RigReport, interrupted: bool, duration_s: float) -> tuple
         return "controller_lost", error.message
     if error is not None:
         return "failed", str(error)
+    if report.ticks < round(duration_s / dt_s) and not any(d.active for d in report.drivers):
+        return "controller_done", f"every driver out of motor mode at {report.ticks * dt_s:g} s"
     return "duration", f"{duration_s:g} s simulated"
 
 
@@ -50,7 +56,7 @@ def _percentiles_us(values_s: Histogram) -> dict[str, float] | None:
 def ground_truth(
     report: RigReport, run_id: str, mode: str, dt_s: float, duration_s: float, interrupted: bool
 ) -> dict[str, Any]:
-    kind, detail = end_reason(report, interrupted, duration_s)
+    kind, detail = end_reason(report, interrupted, duration_s, dt_s)
     com = report.com_x_m
     return {
         "run_id": run_id,
