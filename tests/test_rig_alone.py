@@ -79,9 +79,11 @@ def test_the_external_example_holds_the_walker_against_hil_rig(mode: str, tmp_pa
     )  # fmt: skip
     hold_s = "3" if mode == "lockstep" else "1"
     try:
+        # a reply later than the example's 0.1 s default is no loss on a busy host (seen: 8 of
+        # 12 000 in lock-step beside another suite): the example waits up to 5 s for each
         example = _start(
             sys.executable, str(EXAMPLE), "--ready-file", str(ready), "--kp", "400",
-            "--hold-s", hold_s,
+            "--hold-s", hold_s, "--reply-timeout-s", "5",
         )  # fmt: skip
         out, err = _finish(example)
     finally:

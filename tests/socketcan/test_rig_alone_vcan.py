@@ -33,6 +33,7 @@ ZERO_TORQUE_COMMAND = "7FFF7FF000000800"
 """p = 0, v = 0, kp = kd = 0, t ≈ 0 at the walker's ranges: a command that drives nothing."""
 PROBE = ("7FF", "CA11AB1E")
 """A frame cansend puts on vcan0 before the rig is up: once candump logs it, it is listening."""
+PROBE_PERIOD_S = 1.0
 CANDUMP_LINE = re.compile(r"\((?P<time>[0-9.]+)\) (?P<channel>\S+) (?P<id>[0-9A-F]+)#(?P<data>\S*)")
 
 
@@ -116,20 +117,38 @@ def _frames(dump: Path) -> list[tuple[str, str, bytes]]:
     return [(m["channel"], m["id"], bytes.fromhex(m["data"])) for m in matches if m]
 
 
-def _wait_for(what: str, done: Callable[[], bool], alive: subprocess.Popen[Any]) -> None:
-    """Poll until `done()`, bounded; fail at once if `alive` has ended meanwhile."""
-    deadline = time.monotonic() + TIMEOUT_S
+def _poll(done: Callable[[], bool], alive: subprocess.Popen[Any], timeout_s: float) -> bool:
+    """Poll until `done()` (True) or `timeout_s` (False); fail at once if `alive` has ended."""
+    deadline = time.monotonic() + timeout_s
     while not done():
         if alive.poll() is not None:
             out, err = alive.communicate()
-            pytest.fail(f"{what}: the process ended first ({alive.returncode}): {out} {err}")
+            pytest.fail(f"the process ended first ({alive.returncode}): {out} {err}")
         if time.monotonic() > deadline:
-            pytest.fail(f"{what}: not within {TIMEOUT_S:g} s")
+            return False
         time.sleep(POLL_S)
+    return True
+
+
+def _wait_for(what: str, done: Callable[[], bool], alive: subprocess.Popen[Any]) -> None:
+    if not _poll(done, alive, TIMEOUT_S):
+        pytest.fail(f"{what}: not within {TIMEOUT_S:g} s")
 
 
 def _cansend(frame: str) -> None:
     subprocess.run(["cansend", "vcan0", frame], check=True, timeout=60)
+
+
+def _until_candump_listens(dump: Path, candump: subprocess.Popen[Any]) -> None:
+    """cansend the probe until candump has logged it: a frame sent before candump's socket is
+    bound reaches no one, and under emulation candump takes a while to start."""
+    deadline = time.monotonic() + TIMEOUT_S
+    while True:
+        _cansend("#".join(PROBE))
+        if _poll(lambda: len(_frames(dump)) > 0, candump, PROBE_PERIOD_S):
+            return
+        if time.monotonic() > deadline:
+            pytest.fail(f"candump logged no probe within {TIMEOUT_S:g} s: {dump.read_text()!r}")
 
 
 def _uint_to_float(u: int, x_max: float, bits: int) -> float:
@@ -148,8 +167,7 @@ def test_can_utils_drive_a_driver_of_hil_rig_on_vcan_and_ctrl_c_ends_it(tmp_path
         )  # fmt: skip
     rig: subprocess.Popen[str] | None = None
     try:
-        _cansend("#".join(PROBE))
-        _wait_for("candump logs the probe", lambda: len(_frames(dump)) > 0, candump)
+        _until_candump_listens(dump, candump)
         rig = _start(
             *HIL, "rig", str(_experiment(tmp_path)), *ON_VCAN, *SLOW,
             "--lockstep-motors", "left_hip", "--ready-file", str(ready),
@@ -183,7 +201,8 @@ def test_can_utils_drive_a_driver_of_hil_rig_on_vcan_and_ctrl_c_ends_it(tmp_path
                 os.killpg(candump.pid, signal.SIGKILL)
                 candump.wait()
     frames = _frames(dump)
-    assert frames[0] == ("vcan0", PROBE[0], bytes.fromhex(PROBE[1])), frames[:3]
+    probe = ("vcan0", PROBE[0], bytes.fromhex(PROBE[1]))
+    assert frames[0] == probe and all(f == probe for f in frames if f[1] == PROBE[0]), frames
     sent = [(can_id, data.hex().upper()) for _, can_id, data in frames if can_id == "001"]
     assert sent == [("001", ENTER), ("001", ZERO_TORQUE_COMMAND)], sent
     answers = replies()
