@@ -5,8 +5,6 @@ others put on its bus (datagrams that are no CAN frame, frames for no driver) an
 controller of one leg gates lock-step with --lockstep-motors."""
 
 import json
-import os
-import signal
 import socket
 import subprocess
 import sys
@@ -14,52 +12,30 @@ from pathlib import Path
 
 import can
 import pytest
+from processes import HIL, TIMEOUT_S, finish, start
 
 from hil.testing import serve_rig
 
 ROOT = Path(__file__).parents[1]
-HIL = [sys.executable, "-c", "from hil.cli import main; main()"]
 EXAMPLE = ROOT / "examples" / "mit_gantry_hold.py"
-TIMEOUT_S = 600.0
 ENTER = bytes.fromhex("FFFFFFFFFFFFFFFC")
 ZERO_TORQUE_COMMAND = bytes.fromhex("7FFF7FF000000800")
 """p = 0, v = 0, kp = kd = 0, t ≈ 0 at the walker's ranges: a command that drives nothing."""
 
 
-def _start(*args: str) -> subprocess.Popen[str]:
-    return subprocess.Popen(
-        [*args],
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
-        start_new_session=True,
-        env={**os.environ, "MPLBACKEND": "Agg"},
-    )
-
-
-def _finish(process: subprocess.Popen[str]) -> tuple[str, str]:
-    try:
-        out, err = process.communicate(timeout=TIMEOUT_S)
-    finally:
-        if process.poll() is None:
-            os.killpg(process.pid, signal.SIGKILL)
-            process.communicate()
-    return out, err
-
-
 def test_rig_and_controller_alone_give_hil_runs_can_log_byte_for_byte(tmp_path: Path) -> None:
     together, alone, ready = tmp_path / "run.log", tmp_path / "alone.log", tmp_path / "rig.json"
-    run = _start(*HIL, "run", "--bus", "udp_multicast", "--can-log", str(together))
-    out, err = _finish(run)
+    run = start(*HIL, "run", "--bus", "udp_multicast", "--can-log", str(together))
+    out, err = finish(run)
     assert run.returncode == 0, (out, err)
-    rig = _start(*HIL, "rig", "--bus", "udp_multicast", "--ready-file", str(ready))
+    rig = start(*HIL, "rig", "--bus", "udp_multicast", "--ready-file", str(ready))
     try:
-        controller = _start(*HIL, "controller", "--rig-file", str(ready), "--can-log", str(alone))
-        out, err = _finish(controller)
+        controller = start(*HIL, "controller", "--rig-file", str(ready), "--can-log", str(alone))
+        out, err = finish(controller)
         assert controller.returncode == 0, (out, err)
         assert "walked" in out
     finally:
-        rig_out, rig_err = _finish(rig)
+        rig_out, rig_err = finish(rig)
     assert rig.returncode == 0, (rig_out, rig_err)
     assert "ended            10 s simulated" in rig_out, rig_out
     assert not ready.exists()  # removed when the rig ends
@@ -73,7 +49,7 @@ def test_the_external_example_holds_the_walker_against_hil_rig(mode: str, tmp_pa
     its own clock while the example paces itself (1 s), and the rig ends once every driver
     has left motor mode."""
     ready, summary = tmp_path / "rig.json", tmp_path / "summary.json"
-    rig = _start(
+    rig = start(
         *HIL, "rig", "--bus", "udp_multicast", "--mode", mode, "--duration", "30",
         "--hold-s", "30", "--ready-file", str(ready), "--summary-json", str(summary),
     )  # fmt: skip
@@ -81,13 +57,13 @@ def test_the_external_example_holds_the_walker_against_hil_rig(mode: str, tmp_pa
     try:
         # a reply later than the example's 0.1 s default is no loss on a busy host (seen: 8 of
         # 12 000 in lock-step beside another suite): the example waits up to 5 s for each
-        example = _start(
+        example = start(
             sys.executable, str(EXAMPLE), "--ready-file", str(ready), "--kp", "400",
             "--hold-s", hold_s, "--reply-timeout-s", "5",
         )  # fmt: skip
-        out, err = _finish(example)
+        out, err = finish(example)
     finally:
-        rig_out, rig_err = _finish(rig)
+        rig_out, rig_err = finish(rig)
     assert example.returncode == 0, (out, err)
     held = json.loads(out.strip().splitlines()[-1])
     cycles = round(float(hold_s) * 1000)

@@ -13,31 +13,9 @@ from pathlib import Path
 
 import pytest
 from mcap.reader import make_reader
+from processes import HIL, finish, start
 
 from hil.telemetry.record import read_recording
-
-HIL = [sys.executable, "-c", "from hil.cli import main; main()"]
-RUN_TIMEOUT_S = 600.0
-
-
-def _start(*args: str) -> subprocess.Popen[str]:
-    return subprocess.Popen(
-        [*HIL, "run", *args],
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
-        start_new_session=True,
-        env={**os.environ, "MPLBACKEND": "Agg"},
-    )
-
-
-def _finish(process: subprocess.Popen[str]) -> tuple[str, str]:
-    try:
-        out, err = process.communicate(timeout=RUN_TIMEOUT_S)
-    finally:
-        if process.poll() is None:
-            os.killpg(process.pid, signal.SIGKILL)
-    return out, err
 
 
 def _run_id(stderr: str) -> str:
@@ -47,8 +25,8 @@ def _run_id(stderr: str) -> str:
 
 
 def test_two_runs_started_at_once_both_walk() -> None:
-    runs = [_start("--duration", "2") for _ in range(2)]
-    outcomes = [_finish(run) for run in runs]
+    runs = [start(*HIL, "run", "--duration", "2") for _ in range(2)]
+    outcomes = [finish(run) for run in runs]
     for run, (out, err) in zip(runs, outcomes, strict=True):
         assert run.returncode == 0, (out, err)
         assert "walked" in out
@@ -58,9 +36,10 @@ def test_two_runs_started_at_once_both_walk() -> None:
 def test_two_recorded_udp_runs_at_once_each_record_only_their_own(tmp_path: Path) -> None:
     paths = [tmp_path / f"run{i}.mcap" for i in range(2)]
     runs = [
-        _start("--bus", "udp_multicast", "--duration", "2", "--record", str(path)) for path in paths
+        start(*HIL, "run", "--bus", "udp_multicast", "--duration", "2", "--record", str(path))
+        for path in paths
     ]
-    outcomes = [_finish(run) for run in runs]
+    outcomes = [finish(run) for run in runs]
     ids = []
     for run, (out, err), path in zip(runs, outcomes, paths, strict=True):
         assert run.returncode == 0, (out, err)
@@ -105,7 +84,7 @@ def test_a_launcher_killed_with_sigkill_leaves_no_process_and_a_finished_recordi
     tmp_path: Path,
 ) -> None:
     path = tmp_path / "killed.mcap"
-    run = _start("--bus", "udp_multicast", "--duration", "120", "--record", str(path))
+    run = start(*HIL, "run", "--bus", "udp_multicast", "--duration", "120", "--record", str(path))
     try:
         # the recorder writes as soon as the nodes publish: the run is walking
         _wait_until(lambda: path.exists() and path.stat().st_size > 50_000, 300, "a recording")

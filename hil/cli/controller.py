@@ -12,7 +12,7 @@ from typing import Any
 import click
 
 from hil.bus.ports import BusConfig, open_ports
-from hil.cli.options import experiment_options, load_with_options
+from hil.cli.options import ExperimentOptions, experiment_options
 from hil.cli.summary import format_table, summary_rows
 from hil.config.experiment import Experiment
 from hil.errors import ConfigError, HilError
@@ -87,13 +87,7 @@ def _with_rig(
     help="Write every frame the controller sent and received, candump log format.",
 )
 def controller(
-    experiment_file: Path | None,
-    bus: str | None,
-    channels: tuple[str, ...],
-    udp_port: int | None,
-    mode: str | None,
-    duration_s: float | None,
-    startup_timeout_s: float | None,
+    options: ExperimentOptions,
     controller: str | None,
     speed_m_s: float | None,
     rig_file: Path | None,
@@ -104,24 +98,15 @@ def controller(
     (also on Ctrl-C or a failure). Start the robot first (`hil rig --ready-file F`, then
     `hil controller --rig-file F`). Exits 1 if it stopped the robot (a failed joint), lost it,
     or failed; 130 on Ctrl-C."""
-    walk = {"controller": controller, "duration_s": duration_s, "speed_m_s": speed_m_s}
-    experiment = load_with_options(
-        experiment_file,
-        bus,
-        channels,
-        udp_port,
-        mode,
-        startup_timeout_s,
-        walk,
-        "hil controller options",
-    )
+    walk = {"controller": controller, "speed_m_s": speed_m_s}
+    experiment = options.load("hil controller options", walk)
     if can_log is not None:
         check_writable(can_log, "--can-log")
     if rig_file is not None:
-        if bus is not None or channels or udp_port is not None:
+        if options.names_a_bus:
             raise click.BadParameter("the rig file gives the bus: drop --bus/--channel/--udp-port")
         document = wait_for_rig_file(rig_file, experiment.startup_timeout_s)
-        experiment = _with_rig(experiment, document, rig_file, mode is not None)
+        experiment = _with_rig(experiment, document, rig_file, options.mode is not None)
     if experiment.bus.kind == "virtual":
         raise ConfigError(
             "the virtual bus exists inside one process: give --rig-file, or --bus udp_multicast "

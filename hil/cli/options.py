@@ -1,7 +1,9 @@
 """The options `hil run`, `hil rig` and `hil controller` share: which experiment, which bus, which
 mode, how long. Each command applies them on top of its experiment file."""
 
+import functools
 from collections.abc import Callable, Mapping
+from dataclasses import dataclass, fields
 from pathlib import Path
 from typing import Any, TypeVar
 
@@ -14,8 +16,51 @@ from motor_models.config_io import validate
 F = TypeVar("F", bound=Callable[..., Any])
 
 
+@dataclass(frozen=True)
+class ExperimentOptions:
+    """The shared options as given (None: not given)."""
+
+    experiment_file: Path | None
+    bus: str | None
+    channels: tuple[str, ...]
+    udp_port: int | None
+    mode: str | None
+    duration_s: float | None
+    startup_timeout_s: float | None
+
+    def load(
+        self, what: str, walk: Mapping[str, object], rig: Mapping[str, object] | None = None
+    ) -> Experiment:
+        """The experiment with these options on top; `walk`, `rig`: that section's keys."""
+        return load_with_options(
+            self.experiment_file,
+            self.bus,
+            self.channels,
+            self.udp_port,
+            self.mode,
+            self.startup_timeout_s,
+            {"duration_s": self.duration_s, **walk},
+            what,
+            rig,
+        )
+
+    @property
+    def names_a_bus(self) -> bool:
+        return self.bus is not None or bool(self.channels) or self.udp_port is not None
+
+
+_SHARED = tuple(f.name for f in fields(ExperimentOptions))
+
+
 def experiment_options(command: F) -> F:
-    """EXPERIMENT_FILE, --bus, --channel, --udp-port, --mode, --duration, --startup-timeout."""
+    """EXPERIMENT_FILE, --bus, --channel, --udp-port, --mode, --duration, --startup-timeout,
+    handed to the command as its first argument, one `ExperimentOptions`."""
+
+    @functools.wraps(command)
+    def with_options(**kwargs: Any) -> Any:
+        options = ExperimentOptions(**{name: kwargs.pop(name) for name in _SHARED})
+        return command(options, **kwargs)
+
     decorators = [
         click.argument(
             "experiment_file",
@@ -55,9 +100,10 @@ def experiment_options(command: F) -> F:
             "experiment's startup_timeout_s, 60].",
         ),
     ]
+    wrapped: Any = with_options
     for decorator in reversed(decorators):
-        command = decorator(command)
-    return command
+        wrapped = decorator(wrapped)
+    return wrapped  # type: ignore[no-any-return]
 
 
 def load_with_options(

@@ -10,7 +10,7 @@ from pathlib import Path
 import click
 
 from hil.bus.ports import open_ports
-from hil.cli.options import experiment_options, load_with_options
+from hil.cli.options import ExperimentOptions, experiment_options
 from hil.cli.summary import bus_row, distance_m, format_table, rig_rows, tail_rows
 from hil.errors import ConfigError
 from hil.runtime.alone import run_alone
@@ -69,13 +69,7 @@ def _joints(text: str | None) -> list[str] | None:
     help="Write every frame the rig received and sent, candump log format.",
 )
 def rig(
-    experiment_file: Path | None,
-    bus: str | None,
-    channels: tuple[str, ...],
-    udp_port: int | None,
-    mode: str | None,
-    duration_s: float | None,
-    startup_timeout_s: float | None,
+    options: ExperimentOptions,
     hold_s: float | None,
     lockstep_motors: str | None,
     until_fall: bool | None,
@@ -84,8 +78,8 @@ def rig(
     can_log: Path | None,
 ) -> None:
     """Serve the emulated robot on a bus until its duration ends, Ctrl-C, or (by default) the
-    robot falls. In lock-step (default) the controller owns time: the plant steps one tick
-    once every gating driver has a command for it; with no command for the experiment's
+    robot falls. In lock-step (default) the controller owns time: once every gating driver
+    has a command for the tick, the drivers answer and the plant steps one tick; with no command for the experiment's
     peer_timeout_s (2 s) the rig says so, steps on 0.1 s so that the drivers' timeouts act, and
     ends. In real time the plant steps at 1 kHz on the wall clock from the moment every gating
     driver is in motor mode. Needs a bus other processes reach: udp_multicast (no root) or
@@ -95,19 +89,8 @@ def rig(
     from hil.rig.ground_truth import end_reason, ground_truth
     from hil.rig.ready import ready_description, write_json_atomically
 
-    walk = {"duration_s": duration_s, "hold_s": hold_s}
-    options = {"lockstep_motors": _joints(lockstep_motors), "end_on_fall": until_fall}
-    experiment = load_with_options(
-        experiment_file,
-        bus,
-        channels,
-        udp_port,
-        mode,
-        startup_timeout_s,
-        walk,
-        "hil rig options",
-        options,
-    )
+    rig_options = {"lockstep_motors": _joints(lockstep_motors), "end_on_fall": until_fall}
+    experiment = options.load("hil rig options", {"hold_s": hold_s}, rig_options)
     if experiment.bus.kind == "virtual":
         raise ConfigError(
             "the virtual bus exists inside one process: serve the rig on --bus udp_multicast or "

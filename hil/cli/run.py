@@ -8,7 +8,7 @@ import click
 
 from hil.bus.ports import BusTiming
 from hil.bus.timing.faults import Faults
-from hil.cli.options import experiment_options, load_with_options
+from hil.cli.options import ExperimentOptions, experiment_options
 from hil.cli.summary import comparison_rows, format_table, outcome, summary_rows
 from hil.config.experiment import Experiment
 from hil.runtime.launch import HilSession
@@ -53,13 +53,7 @@ from motor_models.errors import ConfigError
     "--compare", is_flag=True, help="Also run the direct loop on the same scenario and compare."
 )
 def run(
-    experiment_file: Path | None,
-    bus: str | None,
-    channels: tuple[str, ...],
-    udp_port: int | None,
-    mode: str | None,
-    duration_s: float | None,
-    startup_timeout_s: float | None,
+    options: ExperimentOptions,
     controller: str | None,
     speed_m_s: float | None,
     can_log: Path | None,
@@ -74,10 +68,7 @@ def run(
     five-link walker (rabbit, its packaged wiring) walks 10 s at 0.5 m/s, lock-step, on the
     virtual bus. Exits 1 if the robot fell, the controller stopped it (a failed joint) or the
     run failed."""
-    walk = {"controller": controller, "duration_s": duration_s, "speed_m_s": speed_m_s}
-    experiment = load_with_options(
-        experiment_file, bus, channels, udp_port, mode, startup_timeout_s, walk, "hil run options"
-    )
+    experiment = options.load("hil run options", {"controller": controller, "speed_m_s": speed_m_s})
     experiment = _with_bus_physics(experiment, bitrate, faults_spec)
     if bus_plot is not None and experiment.bus.timing is None:
         raise click.BadParameter("needs a timed bus: give --bitrate", param_hint="--bus-plot")

@@ -79,7 +79,8 @@ class RigNode:
         self.all_zero_s = None
 
     def respond(self) -> Outgoing:
-        """Each driver answers what arrived for it (it steps on it), bus by bus."""
+        """Each driver answers what arrived for it (it steps on it), bus by bus: a clock calls
+        this when the tick's frames are in (lock-step) or as frames arrive (real time)."""
         replies: Outgoing = []
         for bus, by_driver in self._inbox.items():
             replies.extend((bus, r) for r in self.rig.answer_drivers(by_driver))
