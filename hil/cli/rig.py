@@ -79,12 +79,13 @@ def rig(
 ) -> None:
     """Serve the emulated robot on a bus until its duration ends, Ctrl-C, or (by default) the
     robot falls. In lock-step (default) the controller owns time: once every gating driver
-    has a command for the tick, the drivers answer and the plant steps one tick; with no command for the experiment's
-    peer_timeout_s (2 s) the rig says so, steps on 0.1 s so that the drivers' timeouts act, and
-    ends. In real time the plant steps at 1 kHz on the wall clock from the moment every gating
-    driver is in motor mode. Needs a bus other processes reach: udp_multicast (no root) or
-    socketcan (e.g. vcan0). Exits 0 when the duration ended or the controller left motor mode
-    and went quiet, 1 otherwise, 130 on Ctrl-C."""
+    has a command for the tick, the drivers answer and the plant steps one tick; with no
+    command for the experiment's peer_timeout_s (2 s) the rig says so, steps on 0.1 s so that
+    the drivers' timeouts act, and ends. In real time the plant steps at 1 kHz on the wall
+    clock from the moment every gating driver is in motor mode, each frame answered at once,
+    and the run ends once no driver is in motor mode. Needs a bus other processes reach:
+    udp_multicast (no root) or socketcan (e.g. vcan0). Exits 0 when the duration ended or the
+    controller left motor mode (and, in lock-step, went quiet), 1 otherwise, 130 on Ctrl-C."""
     # the rig (and MuJoCo) imported here only: every spawned node re-imports the CLI
     from hil.rig.ground_truth import end_reason, ground_truth
     from hil.rig.ready import ready_description, write_json_atomically

@@ -45,6 +45,9 @@ class RigTick:
     time_s: float
     com_x_m: float
     base_x_m: float
+    base_z_m: float
+    base_pitch_rad: float
+    """Torso pitch from the IMU's orientation (ground truth, not the estimate)."""
     torque_nm: FloatArray
     joint_velocity_rad_s: FloatArray
 
@@ -187,14 +190,19 @@ class Rig:
 
     def _record(self, t: float, tau: FloatArray) -> None:
         plant = self.plant
-        com_x, base_x = float(plant.com_position_m[0]), float(plant.base_position_m[0])
-        self.ticks.append(RigTick(t, com_x, base_x, tau, self._measured.joint_velocity_rad_s))
+        com_x, (base_x, _, base_z) = float(plant.com_position_m[0]), plant.base_position_m
+        measured = self._measured
+        pitch = pitch_rad(_rotation(measured.imu_orientation_wxyz))
+        self.ticks.append(
+            RigTick(
+                t, com_x, float(base_x), float(base_z), pitch, tau, measured.joint_velocity_rad_s
+            )
+        )
 
     def _check_fall(self) -> None:
-        rotation = np.empty(9)
-        mujoco.mju_quat2Mat(rotation, self._measured.imu_orientation_wxyz)
         com_z = float(self.plant.com_position_m[2])
-        self.fall_reason = self.scenario.fall(com_z, pitch_rad(rotation.reshape(3, 3)))
+        pitch = pitch_rad(_rotation(self._measured.imu_orientation_wxyz))
+        self.fall_reason = self.scenario.fall(com_z, pitch)
 
     @property
     def applied_torque_nm(self) -> FloatArray:
@@ -205,3 +213,9 @@ class Rig:
     @property
     def measured(self) -> Measurements:
         return self._measured
+
+
+def _rotation(quaternion_wxyz: FloatArray) -> FloatArray:
+    rotation = np.empty(9)
+    mujoco.mju_quat2Mat(rotation, quaternion_wxyz)
+    return rotation.reshape(3, 3)

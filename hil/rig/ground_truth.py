@@ -9,7 +9,8 @@ from hil.histogram import Histogram
 from hil.rig.node import RigReport
 
 TRAJECTORY_PERIOD_S = 0.01
-"""The base path in the document is sampled at 100 Hz (the recording has every tick)."""
+"""The base path in the document (x, z, pitch; COM x) is sampled at 100 Hz (the recording has
+every tick)."""
 
 
 def end_reason(
@@ -39,6 +40,8 @@ def _trajectory(report: RigReport, dt_s: float) -> dict[str, list[float]]:
     return {
         "time_s": report.time_s[::stride].round(6).tolist(),
         "base_x_m": report.base_x_m[::stride].round(6).tolist(),
+        "base_z_m": report.base_z_m[::stride].round(6).tolist(),
+        "base_pitch_rad": report.base_pitch_rad[::stride].round(6).tolist(),
         "com_x_m": report.com_x_m[::stride].round(6).tolist(),
     }
 

@@ -162,6 +162,8 @@ class RigReport:
     time_s: np.ndarray
     com_x_m: np.ndarray
     base_x_m: np.ndarray
+    base_z_m: np.ndarray
+    base_pitch_rad: np.ndarray
     torque_nm: np.ndarray
     joint_velocity_rad_s: np.ndarray
     fall_reason: str | None
