@@ -29,7 +29,7 @@ from hil.config.experiment import Experiment
 from hil.errors import ConfigError, HilError, PeerLost
 from hil.runtime.alone import await_subscribers, n_ticks, node_loop, node_report, run_alone
 from hil.runtime.clocks import LockstepClock, RealtimeClock, SimulatedClock
-from hil.runtime.lifetime import LauncherGone, die_with_parent
+from hil.runtime.lifetime import LauncherGone, SharedFlag, die_with_parent
 from hil.runtime.loop import NodeLoop, run_loops
 from hil.runtime.node import NodeError
 from hil.runtime.result import HilResult
@@ -204,9 +204,10 @@ class HilSession:
             raise HilError("the virtual bus runs in one process: call run(), not start()")
         context = mp.get_context("spawn")
         self._results = context.Queue()
-        self._stop = context.Event()
-        self._rig_ready = context.Event()  # kept: children unpickle it after start() returns
-        self._beats = {role: context.Value("l", 0) for role in ROLES}
+        # lock-free shared memory, so that a killed node cannot leave a lock held (SharedFlag)
+        self._stop = SharedFlag(context)
+        self._rig_ready = SharedFlag(context)  # kept: children unpickle it after start()
+        self._beats = {role: context.RawValue("l", 0) for role in ROLES}
         self._started = time.perf_counter()
         try:
             for role in ROLES:

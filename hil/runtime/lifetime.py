@@ -11,9 +11,38 @@ import threading
 import time
 from collections.abc import Callable
 from types import FrameType
+from typing import Any
 
 PR_SET_PDEATHSIG = 1
 WATCHDOG_PERIOD_S = 0.2
+
+
+class SharedFlag:
+    """A flag the launcher and its spawned nodes share, without a lock: one shared byte,
+    written once (set) and read at every tick. multiprocessing's Event and Value take a lock
+    for each read; a node SIGKILLed while holding it left every other process blocked on it
+    for good (seen: a controller killed mid-walk hung the rig and the launcher in `is_set()`)."""
+
+    def __init__(self, context: Any) -> None:
+        self._value = context.RawValue(ctypes.c_bool, False)
+
+    def is_set(self) -> bool:
+        return bool(self._value.value)
+
+    def set(self) -> None:
+        self._value.value = True
+
+    def wait(self, timeout_s: float) -> bool:
+        """True once set; False after `timeout_s` (polled)."""
+        deadline = time.monotonic() + timeout_s
+        while not self.is_set():
+            if time.monotonic() >= deadline:
+                return False
+            time.sleep(FLAG_POLL_S)
+        return True
+
+
+FLAG_POLL_S = 0.01
 
 
 class LauncherGone(KeyboardInterrupt):
