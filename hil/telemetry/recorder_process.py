@@ -11,6 +11,7 @@ from pathlib import Path
 from typing import Any
 
 from hil.errors import HilError, HilTimeout
+from hil.runtime.lifetime import SharedFlag
 
 READY_TIMEOUT_S = 30.0
 STOP_TIMEOUT_S = 60.0
@@ -68,7 +69,9 @@ def _recorder_main(
 class RecorderProcess:
     def __init__(self, path: Path, connect: list[str]) -> None:
         context = mp.get_context("spawn")
-        self._ready, self._stop, self._results = context.Event(), context.Event(), context.Queue()
+        # lock-free flags: a recorder killed while holding an Event's lock would hang stop()
+        self._ready, self._stop = SharedFlag(context), SharedFlag(context)
+        self._results = context.Queue()
         self.process: BaseProcess = context.Process(
             target=_recorder_main,
             name="hil-recorder",
