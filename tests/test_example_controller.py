@@ -401,6 +401,11 @@ def test_missing_replies_are_counted_and_the_exit_code_is_1(
     assert all(j["exit_answered"] for j in joints)
 
 
+def _last_is_exit(drivers: "FakeDrivers", can_id: int) -> bool:
+    mine = [m.data for m in list(drivers.received) if m.arbitration_id == can_id]
+    return bool(mine) and parse_special(mine[-1]) is MitSpecial.EXIT_MOTOR_MODE
+
+
 def test_ctrl_c_leaves_motor_mode(
     virtual_rig: tuple[Path, str], capsys: pytest.CaptureFixture[str]
 ) -> None:
@@ -414,6 +419,12 @@ def test_ctrl_c_leaves_motor_mode(
         finally:
             timer.cancel()
         assert time.monotonic() - started_s < 10
+        # the fake drivers' thread reads the last frames a moment later (a busy host: seen)
+        deadline = time.monotonic() + 10
+        while time.monotonic() < deadline and not all(
+            _last_is_exit(drivers, can_id) for can_id in (1, 2)
+        ):
+            time.sleep(0.01)
     report = _report(capsys)
     assert 0 < report["cycles"] < 30_000
     for can_id in (1, 2):

@@ -88,7 +88,7 @@ def rig(
     controller left motor mode (and, in lock-step, went quiet), 1 otherwise, 130 on Ctrl-C."""
     # the rig (and MuJoCo) imported here only: every spawned node re-imports the CLI
     from hil.rig.ground_truth import end_reason, ground_truth
-    from hil.rig.ready import ready_description, write_json_atomically
+    from hil.rig.ready import ready_description, temporary_name, write_json_atomically
 
     rig_options = {"lockstep_motors": _joints(lockstep_motors), "end_on_fall": until_fall}
     experiment = options.load("hil rig options", {"hold_s": hold_s}, rig_options)
@@ -99,13 +99,13 @@ def rig(
         )
     if experiment.simulated_bus:
         raise ConfigError("a timed bus in lock-step runs on simulated time in one process")
-    for option, path in (
-        ("--ready-file", ready_file),
-        ("--summary-json", summary_json),
-        ("--can-log", can_log),
-    ):
+    for option, path in (("--summary-json", summary_json), ("--can-log", can_log)):
         if path is not None:
             check_writable(path, option)
+    if ready_file is not None:  # checked on its temporary name: a waiting reader sees it whole
+        if ready_file.is_dir():
+            raise ConfigError(f"--ready-file: {ready_file}: is a folder, not a file")
+        check_writable(temporary_name(ready_file), "--ready-file")
     if experiment.telemetry.enabled:
         experiment = experiment.model_copy(update={"telemetry": experiment.telemetry.resolved()})
     wiring = experiment.load_wiring()

@@ -65,10 +65,16 @@ def ready_description(
     }
 
 
+def temporary_name(path: Path) -> Path:
+    """Where `write_json_atomically` writes before the rename (also what a writability check
+    may create: a reader waiting for `path` itself must never see it empty)."""
+    return path.with_name(f".{path.name}.{os.getpid()}.tmp")
+
+
 def write_json_atomically(path: Path, document: dict[str, Any]) -> None:
     """Write to a temporary name, then rename: a reader polling for the file never sees half
     of it."""
-    temporary = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    temporary = temporary_name(path)
     try:
         temporary.write_text(json.dumps(document, indent=2) + "\n")
         temporary.replace(path)
