@@ -7,16 +7,16 @@ from collections.abc import Sequence
 import numpy as np
 
 from controller.walk_run import WalkConfig, WalkLog, mean_speed_m_s, mean_speed_text
-from hil.histogram import Histogram
+from hil.histogram import Histogram, summary_us
 from hil.runtime.node import RSS_AFTER_TICKS, LoopStats
 from hil.runtime.result import HilResult
 
 
 def _percentiles_us(values_s: Histogram) -> str:
-    if values_s.count == 0:
+    p50, p99, most, count = summary_us(values_s)
+    if count == 0:
         return "-"
-    p50, p99 = values_s.percentile_s(50) * 1e6, values_s.percentile_s(99) * 1e6
-    return f"p50 {p50:.0f}, p99 {p99:.0f}, max {values_s.max_s * 1e6:.0f} µs"
+    return f"p50 {p50:.0f}, p99 {p99:.0f}, max {most:.0f} µs"
 
 
 def distance_m(result: HilResult) -> float:

@@ -106,10 +106,6 @@ class Rig:
     def count_unaddressed(self, bus: str, frame: FrameLike) -> None:
         self.unaddressed[f"{bus}:{frame.arbitration_id:#05x}"] += 1
 
-    @property
-    def all_active(self) -> bool:
-        return all(d.active for d in self.drivers)
-
     def joint_measurement(self, i: int) -> JointMeasurement:
         """What driver `i` measures now, in its motor's frame."""
         joint, m = self.wiring.joints[i], self._measured

@@ -5,7 +5,7 @@ driver its end state and counters (commands, clipped, timeouts, faults, malforme
 from dataclasses import asdict
 from typing import Any
 
-from hil.histogram import Histogram
+from hil.histogram import Histogram, summary_us
 from hil.rig.node import RigReport
 
 TRAJECTORY_PERIOD_S = 0.01
@@ -47,13 +47,8 @@ def _trajectory(report: RigReport, dt_s: float) -> dict[str, list[float]]:
 
 
 def _percentiles_us(values_s: Histogram) -> dict[str, float] | None:
-    if values_s.count == 0:
-        return None
-    return {
-        "p50": values_s.percentile_s(50) * 1e6,
-        "p99": values_s.percentile_s(99) * 1e6,
-        "max": values_s.max_s * 1e6,
-    }
+    p50, p99, most, count = summary_us(values_s)
+    return None if count == 0 else {"p50": p50, "p99": p99, "max": most}
 
 
 def ground_truth(

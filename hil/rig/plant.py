@@ -167,13 +167,9 @@ class Plant:
     def held(self) -> bool:
         return self._hold_pose is not None
 
-    def body_id(self, body: str) -> int:
-        """The body's MuJoCo id (ConfigError naming the model if there is none)."""
-        return self._id(mujoco.mjtObj.mjOBJ_BODY, body)
-
     def push(self, body: str, force_world_n: ArrayLike, duration_s: float) -> None:
         """Apply a constant world-frame force at a body's centre of mass for `duration_s`."""
-        body_id = self.body_id(body)
+        body_id = self._id(mujoco.mjtObj.mjOBJ_BODY, body)
         force = np.asarray(force_world_n, dtype=np.float64).reshape(3)
         self._pushes.append(_Push(body_id, force, self.time_s + duration_s))
 
