@@ -9,6 +9,7 @@ from hil.cli.controller import controller
 from hil.cli.motors import motors
 from hil.cli.rig import rig
 from hil.cli.run import run
+from hil.cli.sweep import sweep
 from hil.cli.telemetry import telemetry
 from hil.cli.vcan import vcan
 from hil.cli.walk import walk
@@ -29,6 +30,7 @@ cli.add_command(vcan)
 cli.add_command(motors)
 cli.add_command(calibrate_command)
 cli.add_command(walk)
+cli.add_command(sweep)
 
 
 def main(args: Sequence[str] | None = None) -> None:

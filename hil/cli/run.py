@@ -9,8 +9,10 @@ import click
 from hil.bus.ports import BusTiming
 from hil.bus.timing.faults import Faults
 from hil.cli.options import ExperimentOptions, experiment_options
+from hil.cli.run_json import run_document
 from hil.cli.summary import comparison_rows, format_table, outcome, summary_rows
 from hil.config.experiment import Experiment
+from hil.rig.ready import write_json_atomically
 from hil.runtime.launch import HilSession
 from motor_models.config_io import check_writable, load_model, parse_yaml, validate
 from motor_models.errors import ConfigError
@@ -52,6 +54,12 @@ from motor_models.errors import ConfigError
 @click.option(
     "--compare", is_flag=True, help="Also run the direct loop on the same scenario and compare."
 )
+@click.option(
+    "--summary-json",
+    type=click.Path(dir_okay=False, path_type=Path),
+    help="Also write the run's figures as one flat JSON document (outcome, distance, speed, "
+    "tracking, clipped torques, frames, wall time; docs/hil.md).",
+)
 def run(
     options: ExperimentOptions,
     controller: str | None,
@@ -62,6 +70,7 @@ def run(
     faults_spec: str | None,
     bus_plot: Path | None,
     compare: bool,
+    summary_json: Path | None,
 ) -> None:
     """Run a HIL experiment: the rig (MuJoCo plant, emulated motor drivers, IMU and contact
     nodes) and the QP controller as separate nodes talking only CAN. With no file: the
@@ -72,7 +81,13 @@ def run(
     experiment = _with_bus_physics(experiment, bitrate, faults_spec)
     if bus_plot is not None and experiment.bus.timing is None:
         raise click.BadParameter("needs a timed bus: give --bitrate", param_hint="--bus-plot")
-    for option, path in (("--can-log", can_log), ("--record", record), ("--bus-plot", bus_plot)):
+    outputs = (
+        ("--can-log", can_log),
+        ("--record", record),
+        ("--bus-plot", bus_plot),
+        ("--summary-json", summary_json),
+    )
+    for option, path in outputs:
         if path is not None:
             check_writable(path, option)
     session = HilSession(experiment, can_log=str(can_log) if can_log else None, record=record)
@@ -122,6 +137,9 @@ def run(
         direct = run_direct(wiring.description, wiring, experiment.walk)
         click.echo("\nHIL vs direct loop (same scenario):")
         click.echo(format_table(comparison_rows(result, direct)))
+    if summary_json is not None:
+        write_json_atomically(summary_json, run_document(result, session.run_id))
+        click.echo(f"wrote {summary_json}")
     for role, error in result.errors.items():
         click.echo(f"{role}: {error}", err=True)
     if not result.ok:

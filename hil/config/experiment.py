@@ -14,6 +14,7 @@ faults:                                # needs bus.timing for bus and node fault
   buses: {"*": {drop_rate: 0.01}}      # per bus, or * for all: drop_rate, corrupt_rate,
   nodes: {controller: {delay_s: 1e-4}} #   delay_s, jitter_s, bus_off: [{start_s, duration_s}]
   drivers: [{joint: left_knee, dead_at_s: 5}]   # or reset_at_s
+motors: {peak_torque_nm: 70}           # what-if: every actuator's peak torque (default: as wired)
 rig:                                   # the emulated robot (`hil rig` alone, or in `hil run`)
   lockstep_motors: [left_hip, left_knee]   # the drivers that gate a lock-step tick (default all)
   end_on_fall: true                    # a fall ends the run (default)
@@ -53,6 +54,17 @@ class RigOptions(BaseModel):
     """A fall ends the run; false: the rig serves on, the robot lying where it fell."""
 
 
+class MotorOverrides(BaseModel):
+    """What-if changes to the wired actuators, on both ends (the drivers and the controller's
+    bounds): actuator sizing in a sweep without a wiring file per size."""
+
+    model_config = STRICT
+
+    peak_torque_nm: float | None = Field(None, gt=0)
+    """Every actuator's peak torque, both directions (`MotorSpec.with_peak_torque`); None: the
+    wiring's motors as they are."""
+
+
 class Experiment(BaseModel):
     model_config = STRICT
 
@@ -68,6 +80,7 @@ class Experiment(BaseModel):
     """How long a node waits for its peer's first frames (process start, imports, setup)."""
     faults: Faults = Faults()
     rig: RigOptions = RigOptions()
+    motors: MotorOverrides = MotorOverrides()
     stale_limit_s: float = Field(DEFAULT_STALE_LIMIT_S, gt=0)
     """The oldest motor or sensor measurement the controller uses (held, extrapolated);
     older, the joint is failed and the run stops."""
@@ -79,6 +92,11 @@ class Experiment(BaseModel):
 
     def load_wiring(self) -> Wiring:
         wiring = load_wiring(self.wiring)
+        if self.motors.peak_torque_nm is not None:
+            try:
+                wiring = wiring.with_peak_torque(self.motors.peak_torque_nm)
+            except ValueError as exc:
+                raise ConfigError(f"motors.peak_torque_nm: {exc}") from exc
         if self.sensor_bus is not None and self.sensor_bus not in wiring.buses:
             raise ConfigError(
                 f"sensor_bus {self.sensor_bus!r} is not a bus of {self.wiring} "
