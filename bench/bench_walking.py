@@ -1,11 +1,15 @@
-"""The walking report: speed sweep, 1.0 m/s against the actuator's peak torque and with one
-gait setting changed, push recovery and the direct loop's real-time factor, for both
-controllers (simulated time; wall time only for the real-time factor and tick times).
+"""The walking report: speed sweep, 1.0 m/s with one gait setting changed, push recovery and
+the direct loop's real-time factor, for both controllers, in the direct loop (simulated time;
+wall time only for the real-time factor and tick times); and 1.0 m/s against the actuator's
+peak torque over the HIL path, as a sweep (configs/sweeps/peak_torque.yaml, `hil sweep`).
 
 Run: ./dev.sh bench   (or .venv/bin/python -m bench.bench_walking)
 """
 
+import os
+import tempfile
 import time
+from pathlib import Path
 
 import numpy as np
 
@@ -15,14 +19,19 @@ from controller.gait import GaitParams
 from controller.walk_run import Push, WalkConfig, WalkLog
 from hil.config.wiring import Wiring, load_wiring
 from hil.rig.direct import run_direct
+from hil.sweep.engines import LocalEngine
+from hil.sweep.results import format_rows
+from hil.sweep.runner import run_sweep
+from hil.sweep.spec import load_sweep
 
 WIRING = load_wiring(configs.path("robots/rabbit/wiring.yaml"))
 SPEEDS = (0.0, 0.25, 0.5, 0.75, 1.0, -0.25)
 SWEEP_S = 20.0
+SWEEP_TIMEOUT_S = 1800.0
 PUSH_AT_S = 6.0
 PUSH_RUN_S = 11.0
-PEAKS_NM = (60.0, 70.0, 80.0, 90.0, 100.0)
-"""Peak torques for the 1.0 m/s table: the catalog's RABBIT-HD50 has 90 N·m."""
+PEAK_TORQUE_SWEEP = configs.path("sweeps/peak_torque.yaml")
+"""1.0 m/s × peak torque × controller over the HIL path: the catalog's RABBIT-HD50 has 90 N·m."""
 CHANGES: tuple[dict[str, object], ...] = (
     {},
     {"com_height_m": 0.68},
@@ -90,10 +99,15 @@ def one_metre_per_second(
         )
 
 
-def fast_walking(controller: str) -> None:
-    """1.0 m/s against the actuator's peak torque: how much margin the default gait has."""
-    cases = [(f"peak {p:.0f} N·m", WIRING.with_peak_torque(p), GaitParams()) for p in PEAKS_NM]
-    one_metre_per_second(controller, "against the actuator's peak torque", cases)
+def fast_walking() -> None:
+    """1.0 m/s against the actuator's peak torque over the HIL path: how much margin the default
+    gait has. The cells run as `hil sweep` runs them (its results folder is kept)."""
+    the_sweep = load_sweep(PEAK_TORQUE_SWEEP)
+    folder = Path(tempfile.mkdtemp(prefix="bench-peak-torque-"))
+    print(f"\n1.0 m/s against the peak torque, HIL path, 20 s ({PEAK_TORQUE_SWEEP.name})")
+    outcome = run_sweep(the_sweep, folder, LocalEngine(os.cpu_count() or 1, (), SWEEP_TIMEOUT_S))
+    print(format_rows(outcome.rows, the_sweep.keys))
+    print(f"(results: {folder})")
 
 
 def sensitivity(controller: str) -> None:
@@ -147,8 +161,7 @@ def main() -> None:
     print(machine_line())
     for controller in ("clf", "tsc"):
         sweep(controller)
-    for controller in ("clf", "tsc"):
-        fast_walking(controller)
+    fast_walking()
     for controller in ("clf", "tsc"):
         sensitivity(controller)
     print(f"\npush recovery at 0.5 m/s: 0.1 s horizontal push on the torso at t = {PUSH_AT_S} s")

@@ -11,7 +11,7 @@ import click
 from hil.sweep.cell_process import ARTEFACTS, EXPERIMENT, CellRun
 from hil.sweep.engines import Engine, LocalEngine, RayEngine
 from hil.sweep.results import format_rows, read_results
-from hil.sweep.runner import cell_folder, run_sweep
+from hil.sweep.runner import read_index, run_sweep
 from hil.sweep.spec import Cell, Sweep, load_sweep
 from motor_models.errors import ConfigError
 
@@ -143,13 +143,6 @@ def _check_keep(the_sweep: Sweep, keep: tuple[str, ...]) -> None:
             raise ConfigError(f"--keep mcap: cell {cell.index} has telemetry.enabled false")
 
 
-def _sweep_of(folder: Path) -> Sweep:
-    path = folder / "sweep.yaml"
-    if not path.is_file():
-        raise ConfigError(f"{folder}: not a sweep's results folder (no sweep.yaml)")
-    return load_sweep(path)
-
-
 @sweep.command("plot")
 @click.argument("folder", type=click.Path(exists=True, file_okay=False, path_type=Path))
 @click.option("--x", "x_key", required=True, help="Input column along x, e.g. walk.speed_m_s.")
@@ -171,11 +164,11 @@ def plot_command(folder: Path, x_key: str, y_key: str, value: str, output: Path 
     panel each."""
     from hil.plots.sweep import plot_heat_map  # matplotlib loads here only
 
-    the_sweep = _sweep_of(folder)
+    keys = read_index(folder)["keys"]
     rows = read_results(folder)
     path = output or folder / "heatmap.png"
     title = f"hil sweep {folder}: {value}"
-    click.echo(f"wrote {plot_heat_map(rows, the_sweep.keys, x_key, y_key, value, path, title)}")
+    click.echo(f"wrote {plot_heat_map(rows, keys, x_key, y_key, value, path, title)}")
 
 
 @sweep.command("show")
@@ -183,15 +176,16 @@ def plot_command(folder: Path, x_key: str, y_key: str, value: str, output: Path 
 @click.argument("cell")
 def show_command(folder: Path, cell: str) -> None:
     """CELL (its number or id): the experiment file that reproduces it and its results row."""
-    the_sweep = _sweep_of(folder)
-    matches = [c for c in the_sweep.cells if cell in (str(c.index), c.cell_id)]
+    cells = read_index(folder)["cells"]
+    matches = [c for c in cells if cell in (str(c["cell"]), c["cell_id"])]
     if not matches:
-        raise ConfigError(f"no cell {cell!r} in {folder} (cells 0-{len(the_sweep.cells) - 1})")
+        raise ConfigError(f"no cell {cell!r} in {folder} (cells 0-{len(cells) - 1})")
     found = matches[0]
-    experiment = cell_folder(folder, found) / EXPERIMENT
-    click.echo(f"# cell {found.index} ({found.label()}), id {found.cell_id}")
+    experiment = folder / "cells" / found["cell_id"] / EXPERIMENT
+    label = " ".join(f"{k}={v}" for k, v in found["assignments"].items())
+    click.echo(f"# cell {found['cell']} ({label}), id {found['cell_id']}")
     click.echo(f"# reproduce: hil run {experiment}")
     click.echo(experiment.read_text() if experiment.is_file() else "# (not run yet)")
-    rows = [r for r in read_results(folder) if r["cell_id"] == found.cell_id]
+    rows = [r for r in read_results(folder) if r["cell_id"] == found["cell_id"]]
     if rows:
         click.echo(json.dumps(rows[0], indent=2))

@@ -58,14 +58,15 @@ def row_of(cell: Cell, run: CellRun) -> Row:
     return row
 
 
-def _columns(rows: Sequence[Row]) -> list[str]:
-    return list(dict.fromkeys(name for row in rows for name in row))
+def columns(keys: Sequence[str]) -> list[str]:
+    """The results' columns: the cell, its inputs, the figures."""
+    return ["cell", "cell_id", *keys, *FIGURES]
 
 
-def _table(rows: Sequence[Row]) -> pa.Table:
+def _table(rows: Sequence[Row], names: Sequence[str]) -> pa.Table:
     """Column by column, so that one column of mixed types (1 and "a") is text, not an error."""
     arrays = {}
-    for name in _columns(rows):
+    for name in names:
         values = [row.get(name) for row in rows]
         try:
             arrays[name] = pa.array(values)
@@ -74,17 +75,19 @@ def _table(rows: Sequence[Row]) -> pa.Table:
     return pa.table(arrays)
 
 
-def write_results(folder: Path, rows: Sequence[Row]) -> None:
-    """Both files, in the cells' order, each written to a temporary name then renamed."""
+def write_results(folder: Path, rows: Sequence[Row], keys: Sequence[str]) -> None:
+    """Both files, in the cells' order, each written to a temporary name then renamed; with no
+    row yet, the header alone."""
     ordered = sorted(rows, key=lambda row: int(row["cell"]))
+    names = columns(keys)
     csv_tmp = folder / f".{CSV}.{os.getpid()}.tmp"
     with csv_tmp.open("w", newline="") as handle:
-        writer = csv.DictWriter(handle, fieldnames=_columns(ordered))
+        writer = csv.DictWriter(handle, fieldnames=names)
         writer.writeheader()
         writer.writerows(ordered)
     csv_tmp.replace(folder / CSV)
     parquet_tmp = folder / f".{PARQUET}.{os.getpid()}.tmp"
-    pq.write_table(_table(ordered), parquet_tmp)
+    pq.write_table(_table(ordered, names), parquet_tmp)
     parquet_tmp.replace(folder / PARQUET)
 
 

@@ -106,6 +106,8 @@ def set_dotted(data: dict[str, Any], key: str, value: Any) -> None:
         elif isinstance(node, dict):
             if last:
                 node[part] = value
+            elif part not in node and parts[depth + 1].isdigit():
+                raise ConfigError(f"{key}: the base has no {where}: put the list item in the base")
             else:
                 node = node.setdefault(part, {})
         else:
