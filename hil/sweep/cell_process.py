@@ -52,11 +52,19 @@ class Running:
             self._processes.discard(process)
 
     def cancel(self) -> None:
-        """No new cell starts; every running one gets SIGINT (it ends as on Ctrl-C)."""
+        """No new cell starts; every running one gets SIGINT (it ends as on Ctrl-C), and
+        SIGKILL if it has not ended within the grace."""
         self.cancelled.set()
         with self._lock:
-            for process in self._processes:
-                _signal_group(process, signal.SIGINT)
+            processes = list(self._processes)
+        for process in processes:
+            _signal_group(process, signal.SIGINT)
+        deadline = time.monotonic() + TERMINATE_GRACE_S
+        for process in processes:
+            try:
+                process.wait(max(deadline - time.monotonic(), 0.0))
+            except subprocess.TimeoutExpired:
+                _signal_group(process, signal.SIGKILL)
 
 
 def _signal_group(process: "subprocess.Popen[bytes]", signum: int) -> None:
@@ -107,6 +115,8 @@ def run_cell(
         )
         if running is not None:
             running.add(process)
+            if running.cancelled.is_set():  # cancelled while it started: end it like the rest
+                _signal_group(process, signal.SIGINT)
         error = None
         try:
             process.wait(timeout_s)

@@ -78,7 +78,10 @@ class RayEngine:
                 else:
                     ray.init(address=self.address)
             except ConnectionError as exc:
-                raise HilError(f"--ray {self.address}: {exc}") from exc
+                raise HilError(
+                    f"--ray {self.address}: {exc} (start a cluster with `ray start --head`, or "
+                    "give --ray local)"
+                ) from exc
         return ray
 
     def run(
