@@ -44,13 +44,45 @@ class OdriveProtocol(_Strict):
     encoder_period_ms: float = Field(10.0, gt=0)
 
 
+class ParameterInterval(_Strict):
+    """A fitted parameter and its confidence interval [low, high]."""
+
+    value: float
+    low: float
+    high: float
+
+
+class FrictionParams(_Strict):
+    """Friction identified at the joint, f(ω) = sgn(ω) (coulomb + viscous |ω|), and the
+    bench's transducer zero it was separated from."""
+
+    coulomb_nm: float
+    viscous_nm_s_per_rad: float
+    transducer_zero_nm: float = 0.0
+
+    def torque_nm(self, speed_rad_s: float) -> float:
+        """f(ω) = sgn(ω) (coulomb + viscous |ω|), opposing the motion (0 at rest)."""
+        if speed_rad_s == 0.0:
+            return 0.0
+        magnitude = self.coulomb_nm + self.viscous_nm_s_per_rad * abs(speed_rad_s)
+        return magnitude if speed_rad_s > 0 else -magnitude
+
+
 class Calibration(_Strict):
-    """Where a calibrated envelope came from."""
+    """Where a calibrated envelope came from, and how sure it is."""
 
     unit_serial: str
     date: str
     method: str
     fit_rms_error_nm: float = Field(ge=0)
+    confidence: float | None = Field(None, gt=0, lt=1, description="of the intervals")
+    intervals: dict[str, ParameterInterval] = Field(
+        default_factory=dict, description="per fitted parameter, e.g. positive.peak_torque_nm"
+    )
+    friction: FrictionParams | None = None
+    bench: dict[str, float | int | bool | None] | None = Field(
+        None, description="the emulated bench's settings (absent: real hardware)"
+    )
 
 
 class MotorSpec(_Strict):

@@ -3,15 +3,18 @@ with its output shaft coupled to a dynamometer that holds a commanded speed.
 
 One-joint model, one 1 ms step per motor command frame (lock-step in frame time):
 
-    ω ← ω + clip(ω_set − ω, ±a_max dt)      the dyno is a stiff speed source with an
-    θ ← θ + ω dt                              acceleration limit a_max; it absorbs or
-    T ← thermal(τ_applied, dt)                supplies whatever torque the motor makes
+    ω_r ← ω_r + clip(ω_set − ω_r, ±a_max dt)  the dyno is a stiff speed source with an
+    ω = ω_r + ripple(t);  θ ← θ + ω dt         acceleration limit a_max and a speed ripple;
+    T ← thermal(τ_em, dt)                      it absorbs or supplies whatever torque
+    τ_shaft = τ_em − f(ω) − τ_cog(θ) − J dω/dt  the motor makes
 
-The driver sees (θ, ω, T) and limits its torque with its own (the unit's true) envelope; the
-tool is never told that envelope. The dyno speaks two frames (little-endian float32):
+The driver sees (θ, ω, T) and limits its winding torque τ_em with its own (the unit's true)
+envelope, derated by its own firmware; the tool is never told that envelope. Friction, cogging,
+ripple and the transducer are `bench_physics` with `BenchSettings`. The dyno speaks two frames
+(little-endian float32):
 
     DYNO_SET_SPEED  0x0C0  4 bytes  speed setpoint, rad/s (at the joint)
-    DYNO_STATUS     0x0C1  8 bytes  measured speed, rad/s | shaft torque, N·m
+    DYNO_STATUS     0x0C1  8 bytes  measured speed, rad/s | transducer reading, N·m
                                     (sent in answer to each DYNO_SET_SPEED)
 
 Faults for tests: the driver stops answering after n commands, or raises a fault after n.
@@ -21,13 +24,17 @@ import random
 import struct
 from dataclasses import dataclass
 
+import numpy as np
+
 from hil.bus.ports import BusPort
+from hil.calibration.bench_physics import ActuatorLosses, SpeedRipple, Transducer
+from hil.calibration.bench_settings import BenchSettings
 from hil.errors import HilError
 from motor_models.envelope import DirectionParams, EnvelopeParams
 from motor_models.firmware import JointMeasurement, make_firmware
 from motor_models.firmware.base import DriverFirmware
 from motor_models.frames import CanFrame, FrameLike
-from motor_models.spec import MotorSpec
+from motor_models.spec import MitProtocol, MotorSpec
 from motor_models.thermal import ThermalModel
 
 DYNO_SET_SPEED_ID = 0x0C0
@@ -94,20 +101,32 @@ class DynoBench:
         unit: MotorSpec,
         can_id: int,
         port: BusPort,
+        settings: BenchSettings,
         faults: BenchFaults = BenchFaults(),
-        start_temperature_c: float | None = None,
     ) -> None:
+        """`unit`: the true spec, its MIT range set as the driver is for calibration."""
         self.unit = unit
         self.port = port
+        self.settings = settings
         self.faults = faults
         self.driver: DriverFirmware = make_firmware(unit, can_id)
         self.thermal = ThermalModel([unit.thermal]) if unit.thermal is not None else None
-        if self.thermal is not None and start_temperature_c is not None:
-            self.thermal.temperature_c[:] = start_temperature_c
+        if self.thermal is not None and settings.start_temperature_c is not None:
+            self.thermal.temperature_c[:] = settings.start_temperature_c
+        rng = np.random.default_rng(settings.seed)
+        self.losses = ActuatorLosses(unit, settings, rng)
+        self.ripple = SpeedRipple(settings)
+        if not isinstance(unit.protocol, MitProtocol):
+            raise HilError(f"{unit.name}: the dyno bench drives MIT-mode motors only")
+        full_scale_nm = settings.full_scale_nm(unit.protocol.torque_max_nm)
+        self.transducer = Transducer(settings, full_scale_nm, rng)
+        self._inertia_kg_m2 = unit.reflected_inertia_kg_m2
         self.time_s = 0.0
         self.position_rad = 0.0
+        self.ramp_speed_rad_s = 0.0
         self.speed_rad_s = 0.0
         self.speed_set_rad_s = 0.0
+        self.shaft_torque_nm = 0.0
         self.commands = 0
 
     @property
@@ -118,7 +137,8 @@ class DynoBench:
         while (message := self.port.recv(0.0)) is not None:
             if message.arbitration_id == DYNO_SET_SPEED_ID and len(message.data) == _SET.size:
                 self.speed_set_rad_s = _SET.unpack(bytes(message.data))[0]
-                status = _STATUS.pack(self.speed_rad_s, self.driver.torque_nm)
+                reading_nm = self.transducer.read_nm(self.shaft_torque_nm)
+                status = _STATUS.pack(self.speed_rad_s, reading_nm)
                 self.port.send(CanFrame(DYNO_STATUS_ID, status))
             elif self.driver.addressed_to_me(message.arbitration_id):
                 self._motor_frame(message)
@@ -139,9 +159,23 @@ class DynoBench:
         self._advance(step.torque_nm)
 
     def _advance(self, torque_nm: float) -> None:
+        """One step with the driver's winding torque `torque_nm` held."""
         limit = ACCELERATION_RAD_S2 * STEP_S
-        self.speed_rad_s += min(max(self.speed_set_rad_s - self.speed_rad_s, -limit), limit)
-        self.position_rad += self.speed_rad_s * STEP_S
-        if self.thermal is not None:
-            self.thermal.step([torque_nm], STEP_S)
         self.time_s += STEP_S
+        self.ramp_speed_rad_s += min(
+            max(self.speed_set_rad_s - self.ramp_speed_rad_s, -limit), limit
+        )
+        before_rad_s = self.speed_rad_s
+        ripple = self.ripple.speed_rad_s(self.speed_set_rad_s, self.time_s)
+        self.speed_rad_s = self.ramp_speed_rad_s + ripple
+        self.position_rad += self.speed_rad_s * STEP_S
+        acceleration_rad_s2 = (self.speed_rad_s - before_rad_s) / STEP_S
+        losses = self.losses
+        self.shaft_torque_nm = (
+            torque_nm
+            - losses.friction.torque_nm(self.speed_rad_s)
+            - losses.cogging_torque_nm(self.position_rad)
+            - self._inertia_kg_m2 * acceleration_rad_s2
+        )
+        if self.thermal is not None and self.settings.heating:
+            self.thermal.step([torque_nm], STEP_S)

@@ -1,98 +1,111 @@
-"""Fitting the envelope's parameters to saturated samples, per direction of rotation.
+"""Fitting the envelope, the friction and the transducer's zero to one sweep, with intervals.
 
-Motoring samples (torque along the motion) follow min(τ_peak, b (ω_0 − |ω|)):
-- τ_peak: the median of the samples on the plateau (within 1.5% of the largest);
-- the voltage line: least squares τ = a − b|ω| over the samples clearly below the plateau and
-  above zero (3% .. 97% of τ_peak), giving ω_0 = a / b and the knee ω_k = (a − τ_peak) / b.
-Braking samples (torque against the motion) are flat at the current limit: their median.
-The continuous torque is thermal, not measured by this sweep: it is kept from the datasheet.
+Model of a transducer reading r at speed ω (sgn s), winding torque τ_em from the driver:
+
+    r = z − f(ω) + τ_em,      f(ω) = sgn(ω) (τ_c + b |ω|)        (z: the transducer's zero)
+    τ_em = 0                                  at zero command (a tare sample)
+    τ_em = s · min(τ_peak, τ_peak (ω_0 − |ω|)/(ω_0 − ω_k))⁺    saturated, motoring
+    τ_em = −s · τ_brake                       saturated, braking (current limit only)
+
+per direction of rotation (τ_peak, ω_k, ω_0, τ_brake), z, τ_c and b shared. First a start
+(`start_guess`): z, τ_c, b by linear least squares on the tares; then per direction the plateau's
+median and a line through the motoring limits between 3% and 97% of it (this is where a sweep
+that cannot see a limit is refused). Then all at once by `scipy.optimize.least_squares`; the
+intervals are Student-t on its covariance s² (JᵀJ)⁻¹ (s² the residual variance): cheap,
+deterministic and, for a model this close to linear, what a bootstrap would give (the benchmark
+checks their coverage). Samples taken above the derating start (thermal derating) are not
+fitted. The continuous torque is thermal, not measured: it is kept from the datasheet.
 """
 
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
 
 import numpy as np
+from scipy import optimize, stats
 
-from hil.errors import HilError
-from motor_models.envelope import DirectionParams, EnvelopeParams, TorqueEnvelope
+from hil.calibration.limits import (
+    CURRENT_LIMIT,
+    NOT_BOUND,
+    PEAK,
+    PLATEAU_BAND,
+    THERMAL,
+    VOLTAGE_LINE,
+    VOLTAGE_LINE_BOUND,
+    FitError,
+    motoring_limits,
+    on_voltage_line,
+    plateau_peak,
+)
+from hil.calibration.sample import Sample
+from motor_models.envelope import DirectionParams, EnvelopeParams
+from motor_models.spec import FrictionParams, ParameterInterval
 
-if TYPE_CHECKING:  # the sweep imports the fit's criteria (it refines until they are met)
-    from hil.calibration.sweep import Sample
-
-PLATEAU = 0.985
-LINE_RANGE = (0.03, 0.97)
-MIN_LINE_POINTS = 4
-
-
-PEAK = "the peak torque"
-VOLTAGE_LINE = "the voltage line (knee and no-load speed)"
-
-
-class FitError(HilError):
-    """The samples do not determine the envelope (too few saturated points); `limit` names the
-    part of the envelope that the sweep could not see."""
-
-    def __init__(self, message: str, limit: str) -> None:
-        super().__init__(message)
-        self.limit = limit
-
-
-def plateau_peak(torque: np.ndarray) -> float:
-    """The peak from motoring limits: the median of those within 1.5% of the largest."""
-    return float(np.median(torque[torque >= PLATEAU * torque.max()]))
-
-
-def on_voltage_line(torque: np.ndarray, peak: float) -> np.ndarray:
-    """Which motoring limits the line is fitted to: clearly below the plateau, above zero."""
-    return (torque > LINE_RANGE[0] * peak) & (torque < LINE_RANGE[1] * peak)
-
-
-def motoring_limits(samples: "Sequence[Sample]", sign: float) -> tuple[np.ndarray, np.ndarray]:
-    """(|ω|, |τ|) of the saturated motoring samples of one direction of rotation."""
-    points = [
-        (abs(s.speed_rad_s), abs(s.achieved_nm))
-        for s in samples
-        if s.saturated and np.sign(s.speed_rad_s) == sign and np.sign(s.commanded_nm) == sign
-    ]
-    speed, torque = np.array(points, dtype=np.float64).reshape(-1, 2).T
-    return speed, torque
+CONFIDENCE = 0.95
+MIN_LINE_POINTS = 6
+DIRECTION_FIELDS = ("peak_torque_nm", "knee_speed_rad_s", "no_load_speed_rad_s")
 
 
 @dataclass(frozen=True)
 class Fit:
     envelope: EnvelopeParams
+    friction: FrictionParams
+    intervals: dict[str, ParameterInterval]
+    """Keyed `positive.peak_torque_nm`, `friction.coulomb_nm`, ...: value and bounds."""
+    confidence: float
     rms_error_nm: float
-    """RMS of achieved − fitted torque over every saturated sample."""
+    """RMS residual over every fitted sample (saturated and tare)."""
     samples_used: int
+    bound_by: tuple[str, ...]
+    """Per loaded sample (the sweep's order): the limit that bound it, or `NOT_BOUND`."""
 
 
-def _direction(samples: "Sequence[Sample]", sign: float, torque_range_nm: float) -> DirectionParams:
-    name = "positive" if sign > 0 else "negative"
-    censored = [
-        s
-        for s in samples
-        if not s.saturated
-        and np.sign(s.speed_rad_s) == np.sign(s.commanded_nm) == sign
-        and abs(s.commanded_nm) >= PLATEAU * torque_range_nm
+@dataclass(frozen=True)
+class _Direction:
+    sign: float
+    speed: np.ndarray
+    """|ω| of the fitted motoring samples; `reading` their transducer readings."""
+    reading: np.ndarray
+    braking_speed: np.ndarray
+    braking_reading: np.ndarray
+
+
+def _friction_nm(speed: np.ndarray, coulomb_nm: float, viscous: float) -> np.ndarray:
+    result: np.ndarray = np.sign(speed) * (coulomb_nm + viscous * np.abs(speed))
+    return result
+
+
+def motoring_torque_nm(speed: np.ndarray, peak: float, knee: float, no_load: float) -> np.ndarray:
+    """min(τ_peak, τ_peak (ω_0 − |ω|)/(ω_0 − ω_k))⁺ at |ω| = `speed`."""
+    line = peak * (no_load - speed) / (no_load - knee)
+    result: np.ndarray = np.clip(np.minimum(peak, line), 0.0, None)
+    return result
+
+
+def start_guess(
+    tares: Sequence[Sample], directions: Sequence[_Direction], torque_range_nm: float
+) -> tuple[np.ndarray, list[DirectionParams]]:
+    """(z, τ_c, b) from the tares, then each direction's parameters from its limits."""
+    speed = np.array([s.speed_rad_s for s in tares])
+    if len(speed) < 3 or not (speed > 0).any() or not (speed < 0).any():
+        raise FitError("the friction is not seen: too few zero-torque samples", "the friction")
+    design = np.column_stack([np.ones_like(speed), -np.sign(speed), -speed])
+    reading = np.array([s.shaft_nm for s in tares])
+    zero_friction = np.linalg.lstsq(design, reading, rcond=None)[0]
+    zero, coulomb, viscous = (float(v) for v in zero_friction)
+    return zero_friction, [
+        _direction_guess(d, zero, coulomb, viscous, torque_range_nm) for d in directions
     ]
-    if censored:
-        raise FitError(
-            f"{name} speeds: {PEAK} is not seen: at {len(censored)} speeds the motor delivered "
-            f"the whole command range ({torque_range_nm:g} N·m): its peak is above what can be "
-            "commanded; calibrate with a larger driver torque range (--torque-range)",
-            PEAK,
-        )
-    braking = [
-        abs(s.achieved_nm)
-        for s in samples
-        if s.saturated and np.sign(s.speed_rad_s) == sign and np.sign(s.commanded_nm) == -sign
-    ]
-    speed, torque = motoring_limits(samples, sign)
+
+
+def _direction_guess(
+    d: _Direction, zero: float, coulomb: float, viscous: float, torque_range_nm: float
+) -> DirectionParams:
+    name = "positive" if d.sign > 0 else "negative"
+    torque = d.sign * (d.reading - zero) + coulomb + viscous * d.speed
     if not torque.size:
         raise FitError(f"{name} speeds: {PEAK} is not seen: no saturated motoring sample", PEAK)
     peak = plateau_peak(torque)
-    if peak >= PLATEAU * torque_range_nm:
+    if peak >= PLATEAU_BAND * torque_range_nm:
         raise FitError(
             f"{name} speeds: {PEAK} is not seen: the plateau ({peak:.1f} N·m) is the protocol's "
             f"torque range ({torque_range_nm:g} N·m): the motor may deliver more than can be "
@@ -103,39 +116,170 @@ def _direction(samples: "Sequence[Sample]", sign: float, torque_range_nm: float)
     if line.sum() < MIN_LINE_POINTS:
         raise FitError(
             f"{name} speeds: {VOLTAGE_LINE} is not seen: {int(line.sum())} samples on it, need "
-            f"{MIN_LINE_POINTS} (swept up to {speed.max():.2f} rad/s): sweep more speeds "
+            f"{MIN_LINE_POINTS} (swept up to {d.speed.max():.2f} rad/s): sweep more speeds "
             "(--speeds) or higher ones (the ceiling, --max-speed, may be too low)",
             VOLTAGE_LINE,
         )
-    slope, intercept = np.polyfit(speed[line], torque[line], 1)  # τ = intercept + slope |ω|
-    if slope >= 0:
+    slope, intercept = np.polyfit(d.speed[line], torque[line], 1)  # τ = intercept + slope |ω|
+    knee, no_load = (peak - intercept) / slope, -intercept / slope
+    if slope >= 0 or not 0 < knee < no_load:
         raise FitError(
             f"{name} speeds: {VOLTAGE_LINE} is not seen: the torque does not fall with speed",
             VOLTAGE_LINE,
         )
-    no_load = -intercept / slope
-    knee = (peak - intercept) / slope
+    braking = -d.sign * (d.braking_reading - zero) - coulomb - viscous * d.braking_speed
     return DirectionParams(
         peak_torque_nm=peak,
         knee_speed_rad_s=float(knee),
         no_load_speed_rad_s=float(no_load),
-        braking_torque_nm=float(np.median(braking)) if braking else None,
+        braking_torque_nm=float(np.median(braking)) if braking.size else None,
     )
 
 
+def _censored(samples: Sequence[Sample], sign: float, torque_range_nm: float) -> None:
+    name = "positive" if sign > 0 else "negative"
+    censored = [
+        s
+        for s in samples
+        if not s.saturated
+        and np.sign(s.speed_rad_s) == np.sign(s.commanded_nm) == sign
+        and abs(s.commanded_nm) >= PLATEAU_BAND * torque_range_nm
+    ]
+    if censored:
+        raise FitError(
+            f"{name} speeds: {PEAK} is not seen: at {len(censored)} speeds the motor delivered "
+            f"the whole command range ({torque_range_nm:g} N·m): its peak is above what can be "
+            "commanded; calibrate with a larger driver torque range (--torque-range)",
+            PEAK,
+        )
+
+
+class _Model:
+    """The joint model over a parameter vector [z, τ_c, b, then per direction τ_peak, ω_k, ω_0
+    and τ_brake where that direction has braking samples]."""
+
+    def __init__(self, tares: Sequence[Sample], directions: Sequence[_Direction]) -> None:
+        self.directions = directions
+        self.tare_speed = np.array([s.speed_rad_s for s in tares])
+        parts = [np.array([s.shaft_nm for s in tares])]
+        for d in directions:
+            parts += [d.reading, d.braking_reading]
+        self.reading = np.concatenate(parts)
+        self.names = ["friction.zero_nm", "friction.coulomb_nm", "friction.viscous_nm_s_per_rad"]
+        for d in directions:
+            side = "positive" if d.sign > 0 else "negative"
+            fields = [*DIRECTION_FIELDS, *(["braking_torque_nm"] if d.braking_speed.size else [])]
+            self.names += [f"{side}.{field}" for field in fields]
+
+    def predicted(self, x: np.ndarray) -> np.ndarray:
+        zero, coulomb, viscous = x[:3]
+        parts = [zero - _friction_nm(self.tare_speed, coulomb, viscous)]
+        at = 3
+        for d in self.directions:
+            peak, knee, no_load = x[at : at + 3]
+            at += 3
+            signed = d.sign * d.speed
+            em = d.sign * motoring_torque_nm(d.speed, peak, knee, no_load)
+            parts.append(zero - _friction_nm(signed, coulomb, viscous) + em)
+            if d.braking_speed.size:
+                signed = d.sign * d.braking_speed
+                braking = -d.sign * x[at]
+                at += 1
+                parts.append(zero - _friction_nm(signed, coulomb, viscous) + braking)
+        return np.concatenate(parts)
+
+    def residuals(self, x: np.ndarray) -> np.ndarray:
+        result: np.ndarray = self.reading - self.predicted(x)
+        return result
+
+
+def _split(samples: Sequence[Sample], derating_start_c: float | None) -> list[_Direction]:
+    fitted = [s for s in samples if s.saturated and not _too_hot(s, derating_start_c)]
+    directions = []
+    for sign in (1.0, -1.0):
+        speed, reading = motoring_limits(fitted, sign, lambda s: s.shaft_nm)
+        braking = [
+            s for s in fitted if np.sign(s.speed_rad_s) == sign and np.sign(s.commanded_nm) == -sign
+        ]
+        directions.append(
+            _Direction(
+                sign,
+                speed,
+                sign * reading,
+                np.array([abs(s.speed_rad_s) for s in braking]),
+                np.array([s.shaft_nm for s in braking]),
+            )
+        )
+    return directions
+
+
+def _too_hot(sample: Sample, derating_start_c: float | None) -> bool:
+    return derating_start_c is not None and sample.temperature_c >= derating_start_c
+
+
 def fit_envelope(
-    samples: "Sequence[Sample]", continuous_torque_nm: float, torque_range_nm: float
+    samples: Sequence[Sample],
+    tares: Sequence[Sample],
+    continuous_torque_nm: float,
+    torque_range_nm: float,
+    derating_start_c: float | None = None,
+    confidence: float = CONFIDENCE,
 ) -> Fit:
-    """`torque_range_nm`: the MIT command range; a plateau there is not the motor's peak."""
-    positive = _direction(samples, 1.0, torque_range_nm)
-    negative = _direction(samples, -1.0, torque_range_nm)
+    """`torque_range_nm`: the MIT command range (a plateau there is not the motor's peak);
+    `derating_start_c`: samples at or above it are thermal-derated and not fitted."""
+    for sign in (1.0, -1.0):
+        _censored(samples, sign, torque_range_nm)
+    directions = _split(samples, derating_start_c)
+    friction0, guesses = start_guess(tares, directions, torque_range_nm)
+    model = _Model(tares, directions)
+    x0 = [*friction0]
+    for d, guess in zip(directions, guesses, strict=True):
+        x0 += [getattr(guess, field) for field in DIRECTION_FIELDS]
+        if d.braking_speed.size:
+            x0.append(guess.braking_limit_nm)
+    solution = optimize.least_squares(model.residuals, np.array(x0), x_scale="jac")
+    x, residuals = solution.x, solution.fun
+    dof = max(residuals.size - x.size, 1)
+    variance = float(residuals @ residuals) / dof
+    covariance = np.linalg.pinv(solution.jac.T @ solution.jac) * variance
+    half = stats.t.ppf(0.5 + confidence / 2.0, dof) * np.sqrt(np.clip(np.diag(covariance), 0, None))
+    intervals = {
+        name: ParameterInterval(value=float(v), low=float(v - h), high=float(v + h))
+        for name, v, h in zip(model.names, x, half, strict=True)
+    }
+    fitted = {name: float(v) for name, v in zip(model.names, x, strict=True)}
+    envelope = _envelope(fitted, continuous_torque_nm)
+    friction = FrictionParams(
+        coulomb_nm=fitted["friction.coulomb_nm"],
+        viscous_nm_s_per_rad=fitted["friction.viscous_nm_s_per_rad"],
+        transducer_zero_nm=fitted["friction.zero_nm"],
+    )
+    rms = float(np.sqrt(np.mean(np.square(residuals))))
+    bound = tuple(_bound_by(s, envelope, derating_start_c) for s in samples)
+    return Fit(envelope, friction, intervals, confidence, rms, residuals.size, bound)
+
+
+def _envelope(fitted: dict[str, float], continuous_torque_nm: float) -> EnvelopeParams:
+    def side(name: str) -> DirectionParams:
+        values = {f: fitted[f"{name}.{f}"] for f in DIRECTION_FIELDS}
+        if not 0 < values["knee_speed_rad_s"] < values["no_load_speed_rad_s"]:
+            raise FitError(f"{name} speeds: {VOLTAGE_LINE} is not seen: the fit", VOLTAGE_LINE)
+        return DirectionParams(**values, braking_torque_nm=fitted.get(f"{name}.braking_torque_nm"))
+
+    positive, negative = side("positive"), side("negative")
     continuous = min(continuous_torque_nm, positive.peak_torque_nm, negative.peak_torque_nm)
-    envelope = EnvelopeParams(positive=positive, negative=negative, continuous_torque_nm=continuous)
-    used = [s for s in samples if s.saturated]
-    model = TorqueEnvelope([envelope])
-    errors = []
-    for s in used:
-        lower, upper = model.bounds([s.speed_rad_s])
-        errors.append(s.achieved_nm - (upper[0] if s.commanded_nm > 0 else lower[0]))
-    rms = float(np.sqrt(np.mean(np.square(errors)))) if errors else 0.0
-    return Fit(envelope, rms, len(used))
+    return EnvelopeParams(positive=positive, negative=negative, continuous_torque_nm=continuous)
+
+
+def _bound_by(sample: Sample, envelope: EnvelopeParams, derating_start_c: float | None) -> str:
+    if not sample.saturated:
+        return NOT_BOUND
+    if _too_hot(sample, derating_start_c):
+        return THERMAL
+    d = envelope.positive if sample.speed_rad_s > 0 else envelope.negative_or_mirror
+    if np.sign(sample.commanded_nm) != np.sign(sample.speed_rad_s):
+        return CURRENT_LIMIT
+    speed = abs(sample.speed_rad_s)
+    line = d.peak_torque_nm * (d.no_load_speed_rad_s - speed)
+    line /= d.no_load_speed_rad_s - d.knee_speed_rad_s
+    return VOLTAGE_LINE_BOUND if line < d.peak_torque_nm else CURRENT_LIMIT

@@ -1,18 +1,24 @@
 """The calibration sweep, over CAN only: for each speed the dyno holds, in both directions,
-command rising torques in the motoring and the braking quadrant and read the torque the
-driver reports achieving. A level the driver could not reach is a saturated sample: the
-envelope at that speed is what it achieved.
+a tare (zero torque: the transducer reads its zero and the friction), then rising torques in the
+motoring and the braking quadrant, reading the driver's reply and the dyno's torque transducer.
+A level the driver could not reach is a saturated sample: the envelope at that speed is what it
+delivered (the transducer's reading, friction added back by the fit).
+
+Noise: the sweep first holds zero torque at its first speed for `noise_readings` readings; their
+spread σ sets how many readings each sample averages, n = (σ / reading_target_nm)², within
+[min_readings, max_readings] (an ideal transducer: the minimum).
 
 The plan comes from the datasheet (`default_plan`): a driver torque range above any unit's
 peak (`calibration_torque_range`), a quarter of the speeds on the plateau and the rest across
 where a unit's voltage line can be (its knee and no-load speed ±20% off the datasheet's).
-Should a direction's sweep still put fewer than `MIN_LINE_POINTS` + 1 samples on the line (a
+Should a direction's sweep still put fewer than `MIN_LINE_POINTS` + 2 samples on the line (a
 knee close to the no-load speed), `refine_speeds` more are swept between the last speed on
 the plateau and the first at zero torque, where every one is on the line.
 
 Safety: a speed ceiling; abort on a driver fault or silence (zero torque and exit motor mode
 are sent first; nothing is written); a cool-down at zero torque and speed when the reported
-winding temperature comes within `cool_margin_k` of the derating start.
+winding temperature comes within `cool_margin_k` of the derating start (then the sample is
+taken again).
 """
 
 import contextlib
@@ -24,13 +30,9 @@ import numpy as np
 
 from hil.bus.ports import BusPort
 from hil.calibration.dyno import DYNO_STATUS_ID, decode_status, set_speed_frame
-from hil.calibration.fit import (
-    LINE_RANGE,
-    MIN_LINE_POINTS,
-    motoring_limits,
-    on_voltage_line,
-    plateau_peak,
-)
+from hil.calibration.fit import MIN_LINE_POINTS
+from hil.calibration.limits import LINE_RANGE, motoring_limits, on_voltage_line, plateau_peak
+from hil.calibration.sample import Sample
 from hil.config.wiring import WiredJoint
 from hil.errors import HilError
 from hil.robot.motor_client import MitClient, MotorState
@@ -39,12 +41,16 @@ from motor_models.spec import MitProtocol, MotorSpec
 
 REPLY_TIMEOUT_S = 0.2
 SETTLE_TOLERANCE_RAD_S = 0.02
-HOLD_STEPS = 5
-"""Commands per torque level (1 ms each); the sample averages the last three replies."""
+SETTLE_FRACTION = 0.02
+"""The dyno is at speed within 0.02 rad/s + 2% of the setpoint (its ripple is inside that) ..."""
+SETTLE_READINGS = 10
+"""... for this many readings in a row (1 ms each: its ramp has ended)."""
 UNIT_SPREAD = 0.2
 """How far a unit's envelope may be off its datasheet, per parameter (the plan covers it)."""
 RANGE_MARGIN = 1.5
 """The calibration torque range over the datasheet's largest limit: above a +20% unit's."""
+READING_TARGET = 0.003
+"""Spread wanted of one sample's mean, as a fraction of the datasheet peak."""
 
 
 def _require_mit(spec: MotorSpec) -> None:
@@ -81,22 +87,22 @@ class CalibrationAborted(HilError):
     """The sweep stopped on a fault, a silent driver or the speed ceiling; nothing was written."""
 
 
-@dataclass(frozen=True, slots=True)
-class Sample:
-    speed_rad_s: float
-    commanded_nm: float
-    achieved_nm: float
-    saturated: bool
-    temperature_c: float
-
-
 @dataclass
 class SweepResult:
     samples: list[Sample] = field(default_factory=list)
+    """Torque levels held, in the sweep's order."""
+    tares: list[Sample] = field(default_factory=list)
+    """Zero torque at each speed: the transducer's zero and the friction."""
+    noise_nm: float = 0.0
+    """The spread of one transducer reading, measured at the start."""
+    readings: int = 0
+    """Readings each sample averages (from `noise_nm`)."""
     cool_downs: int = 0
     commands: int = 0
+    """Motor commands sent (1 ms each on the bench: the sweep's duration, cool-downs included)."""
     refined: int = 0
     """Speeds added where too few samples fell on the voltage line (both directions)."""
+    max_temperature_c: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -110,6 +116,18 @@ class SweepPlan:
     cool_to_margin_k: float = 15.0
     refine_speeds: int = 8
     """Speeds added per direction where too few samples fell on the voltage line (0: none)."""
+    reading_target_nm: float = 0.0
+    """The spread wanted of one sample's mean; 0: `min_readings` whatever the noise."""
+    min_readings: int = 4
+    max_readings: int = 48
+    noise_readings: int = 64
+
+    def readings_for(self, noise_nm: float) -> int:
+        """n = (σ / target)², within [min_readings, max_readings]."""
+        if self.reading_target_nm <= 0:
+            return self.min_readings
+        wanted = math.ceil((noise_nm / self.reading_target_nm) ** 2)
+        return min(max(wanted, self.min_readings), self.max_readings)
 
 
 def default_plan(
@@ -117,7 +135,8 @@ def default_plan(
 ) -> SweepPlan:
     """Speeds from the datasheet: a quarter (at least 2) up to 0.8x the knee, the plateau; the
     rest from there to 1.2x the no-load speed, where a unit's voltage line can be. Under a
-    ceiling of 1.5x the no-load speed, the protocol's velocity range and `max_speed_rad_s`."""
+    ceiling of 1.5x the no-load speed, the protocol's velocity range and `max_speed_rad_s`.
+    Each sample's mean is wanted within `READING_TARGET` of the datasheet's lower peak."""
     _require_mit(spec)
     assert isinstance(spec.protocol, MitProtocol)
     if n_speeds < 4:
@@ -134,19 +153,21 @@ def default_plan(
     plateau = np.linspace(0.0, line_from, n_plateau + 1)[1:]
     line = np.linspace(line_from, top, n_speeds - n_plateau + 1)[1:]
     speeds = tuple(float(s) for s in np.concatenate([plateau, line]))
-    return SweepPlan(speeds, ceiling_rad_s=ceiling)
+    target_nm = READING_TARGET * min(d.peak_torque_nm for d in directions)
+    return SweepPlan(speeds, ceiling_rad_s=ceiling, reading_target_nm=target_nm)
 
 
 def refinement(samples: list[Sample], sign: float, plan: SweepPlan) -> tuple[float, ...]:
     """Speeds to add to one direction's sweep: none if its samples already put
-    `MIN_LINE_POINTS` + 1 on the voltage line (or the plateau is not seen yet); else
+    `MIN_LINE_POINTS` + 2 on the voltage line (or the plateau is not seen yet); else
     `plan.refine_speeds` evenly between the last speed on the plateau and the first at zero
-    torque (the top speed swept if none), all of them on the line."""
-    speed, torque = motoring_limits(samples, sign)
+    torque (the top speed swept if none), all of them on the line. Judged on the driver's
+    replies (exact where it saturates; the transducer's noise would blur the plateau's edge)."""
+    speed, torque = motoring_limits(samples, sign, lambda s: s.reply_nm)
     if plan.refine_speeds == 0 or not torque.size:
         return ()
     peak = plateau_peak(torque)
-    if on_voltage_line(torque, peak).sum() > MIN_LINE_POINTS:
+    if on_voltage_line(torque, peak).sum() > MIN_LINE_POINTS + 1:
         return ()
     on_plateau = speed[torque >= LINE_RANGE[1] * peak]
     low = float(on_plateau.max()) if on_plateau.size else 0.0
@@ -172,6 +193,7 @@ class BenchClient:
         self.codec = self.motor.codec
         self.sent: list[CanFrame] = []
         self.commands = 0
+        self.speed_set_rad_s = 0.0
 
     def _send(self, frame: CanFrame) -> None:
         self.port.send(frame)
@@ -213,22 +235,29 @@ class BenchClient:
                 self._send(frame)
 
     def set_speed(self, speed_rad_s: float, max_steps: int = 5000) -> None:
-        """Command the dyno and hold zero torque until it reports the speed."""
+        """Command the dyno and hold zero torque until it reports the speed, `SETTLE_READINGS`
+        readings in a row."""
+        self.speed_set_rad_s = speed_rad_s
+        tolerance = SETTLE_TOLERANCE_RAD_S + SETTLE_FRACTION * abs(speed_rad_s)
+        in_band = 0
         for _ in range(max_steps):
-            self._send(set_speed_frame(speed_rad_s))
-            status = self._dyno_status()
-            if abs(status - speed_rad_s) < SETTLE_TOLERANCE_RAD_S:
-                return
             self.command(0.0)
+            speed, _ = self.read_dyno()
+            in_band = in_band + 1 if abs(speed - speed_rad_s) < tolerance else 0
+            if in_band >= SETTLE_READINGS:
+                return
         raise CalibrationAborted(f"the dyno did not reach {speed_rad_s:.2f} rad/s")
 
-    def _dyno_status(self) -> float:
+    def read_dyno(self) -> tuple[float, float]:
+        """(measured speed rad/s, transducer torque N·m): the dyno's status, asked for by
+        repeating its setpoint."""
+        self._send(set_speed_frame(self.speed_set_rad_s))
         while True:
             message = self.port.recv(REPLY_TIMEOUT_S)
             if message is None:
                 raise CalibrationAborted("the dynamometer stopped answering")
             if message.arbitration_id == DYNO_STATUS_ID:
-                return decode_status(message)[0]
+                return decode_status(message)
 
 
 def run_sweep(
@@ -239,6 +268,8 @@ def run_sweep(
     total, done = plan_length(plan), 0
     try:
         client.enter()
+        result.noise_nm = _measure_noise(client, plan)
+        result.readings = plan.readings_for(result.noise_nm)
         for direction in (1.0, -1.0):
             for speed in plan.speeds_rad_s:
                 _sweep_speed(client, plan, direction * speed, result)
@@ -267,38 +298,73 @@ def plan_length(plan: SweepPlan) -> int:
     return 2 * (len(plan.speeds_rad_s) + plan.refine_speeds)
 
 
+def _measure_noise(client: BenchClient, plan: SweepPlan) -> float:
+    """σ of the transducer at zero torque, at the first speed (at rest a cogging torque would
+    read as a constant)."""
+    client.set_speed(plan.speeds_rad_s[0])
+    readings = []
+    for _ in range(plan.noise_readings):
+        client.command(0.0)
+        readings.append(client.read_dyno()[1])
+    return float(np.std(readings, ddof=1))
+
+
 def _sweep_speed(client: BenchClient, plan: SweepPlan, omega: float, result: SweepResult) -> None:
-    """At one speed: rising torques in the motoring quadrant, then the braking one, each up to
-    the first saturated level."""
+    """At one speed: a tare, then rising torques in the motoring quadrant, then the braking
+    one, each up to the first saturated level."""
     if abs(omega) > plan.ceiling_rad_s:
         raise CalibrationAborted(f"speed {abs(omega):.2f} rad/s above the ceiling")
     torque_range = client.codec.ranges.torque_max_nm
-    thermal = client.spec.thermal
     direction = math.copysign(1.0, omega)
     client.set_speed(omega)
+    result.tares.append(_cool_sample(client, plan, omega, 0.0, result))
     for quadrant in (direction, -direction):  # motoring, then braking
         for level in plan.torque_levels:
-            sample = _sample(client, omega, quadrant * level * torque_range)
-            if thermal is not None and (
-                sample.temperature_c >= thermal.derating_start_c - plan.cool_margin_k
-            ):
-                _cool_down(client, thermal.derating_start_c - plan.cool_to_margin_k)
-                result.cool_downs += 1
-                client.set_speed(omega)
-                sample = _sample(client, omega, quadrant * level * torque_range)
+            sample = _cool_sample(client, plan, omega, quadrant * level * torque_range, result)
             result.samples.append(sample)
             if sample.saturated:
                 break
 
 
-def _sample(client: BenchClient, omega: float, torque_nm: float) -> Sample:
-    replies = [client.command(torque_nm) for _ in range(HOLD_STEPS)]
-    achieved = float(np.mean([r.torque_nm for r in replies[-3:]]))
-    step = client.codec.torque.step
-    saturated = abs(achieved) < abs(torque_nm) - 2 * step
-    temperature = replies[-1].temperature_c
+def _cool_sample(
+    client: BenchClient, plan: SweepPlan, omega: float, torque_nm: float, result: SweepResult
+) -> Sample:
+    """A sample; taken again after a cool-down if the winding came near the derating start."""
+    sample = _sample(client, torque_nm, result.readings)
+    thermal = client.spec.thermal
+    if (
+        thermal is not None
+        and sample.temperature_c >= thermal.derating_start_c - plan.cool_margin_k
+    ):
+        _cool_down(client, thermal.derating_start_c - plan.cool_to_margin_k)
+        result.cool_downs += 1
+        client.set_speed(omega)
+        sample = _sample(client, torque_nm, result.readings)
+    result.max_temperature_c = max(result.max_temperature_c, sample.temperature_c)
+    return sample
+
+
+def _sample(client: BenchClient, torque_nm: float, readings: int) -> Sample:
+    """`readings` commands of `torque_nm`, each followed by a dyno reading; then zero torque."""
+    replies, speeds, shafts = [], [], []
+    for _ in range(readings):
+        replies.append(client.command(torque_nm))
+        speed, shaft = client.read_dyno()
+        speeds.append(speed)
+        shafts.append(shaft)
+    reply_nm = float(np.mean([r.torque_nm for r in replies]))
+    saturated = abs(reply_nm) < abs(torque_nm) - 2 * client.codec.torque.step
+    temperature = max(r.temperature_c or 25.0 for r in replies)
     client.command(0.0)
-    return Sample(omega, torque_nm, achieved, saturated, float(temperature or 25.0))
+    return Sample(
+        float(np.mean(speeds)),
+        torque_nm,
+        float(np.mean(shafts)),
+        reply_nm,
+        saturated,
+        float(temperature),
+        readings,
+    )
 
 
 def _cool_down(client: BenchClient, target_c: float, max_commands: int = 2_000_000) -> None:

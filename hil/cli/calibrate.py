@@ -1,6 +1,7 @@
 """`hil calibrate MOTOR`: identify one motor's torque-speed envelope over CAN and write a
 calibration file the wiring can point a joint at."""
 
+import json
 import math
 import sys
 from pathlib import Path
@@ -8,22 +9,23 @@ from pathlib import Path
 import click
 
 from hil.bus.ports import BusConfig, open_ports
+from hil.calibration.bench_settings import BenchSettings, load_bench_settings
 from hil.calibration.dyno import DynoBench, spread_unit
-from hil.calibration.procedure import CalibrationReport, calibrate
+from hil.calibration.procedure import Outputs, calibrate
 from hil.calibration.sweep import (
+    UNIT_SPREAD,
     BenchClient,
     calibration_torque_range,
     default_plan,
     plan_length,
     with_torque_range,
 )
+from hil.calibration.text_report import report_text, summary
 from hil.cli.motors import resolve_motor
 from motor_models.catalog import default_catalog
-from motor_models.config_io import check_writable
-from motor_models.envelope import EnvelopeParams
 from motor_models.errors import ConfigError
 from motor_models.frames import STANDARD_ID_MAX
-from motor_models.spec import load_motor_spec
+from motor_models.spec import MotorSpec, load_motor_spec
 
 
 @click.command("calibrate")
@@ -41,6 +43,13 @@ from motor_models.spec import load_motor_spec
     type=click.Path(dir_okay=False, path_type=Path),
     help="PNG of the samples against the fitted and datasheet envelopes.",
 )
+@click.option(
+    "--report",
+    "report_path",
+    type=click.Path(dir_okay=False, path_type=Path),
+    help="The one-page text report [default: OUTPUT with .report.txt for its suffix].",
+)
+@click.option("--json", "as_json", is_flag=True, help="A machine-readable summary on stdout.")
 @click.option("--can-id", type=int, default=1, show_default=True)
 @click.option("--serial", default="bench-unit", show_default=True, help="Unit serial number.")
 @click.option(
@@ -80,6 +89,18 @@ from motor_models.spec import load_motor_spec
     help="Emulated bench: the unit's true motor spec (instead of --bench-spread).",
 )
 @click.option(
+    "--bench-settings",
+    "bench_settings_path",
+    type=click.Path(dir_okay=False, path_type=Path),
+    help="Emulated bench: a YAML of its imperfections (transducer, ripple, friction, cogging, "
+    "heating; docs/calibration.md) [default: the realistic bench, seeded by --bench-spread].",
+)
+@click.option(
+    "--bench-ideal",
+    is_flag=True,
+    help="Emulated bench: exact readings, no friction, cogging or ripple.",
+)
+@click.option(
     "--hardware",
     is_flag=True,
     help="No emulation: a real driver and dynamometer on --bus/--channel.",
@@ -96,6 +117,8 @@ def calibrate_command(
     motor: str,
     output: Path,
     plot_path: Path | None,
+    report_path: Path | None,
+    as_json: bool,
     can_id: int,
     serial: str,
     torque_range_nm: float | None,
@@ -103,6 +126,8 @@ def calibrate_command(
     max_speed_rad_s: float | None,
     spread_seed: int,
     bench_motor: Path | None,
+    bench_settings_path: Path | None,
+    bench_ideal: bool,
     hardware: bool,
     bus: str,
     channel: str,
@@ -110,18 +135,22 @@ def calibrate_command(
     """Sweep speeds (held by a dynamometer) and torques in all four quadrants over CAN, fit the
     envelope (peak, knee, no-load speed, braking limit per direction), write OUTPUT. MOTOR is a
     catalog name or a motor-spec file. Aborts (exit 1, no file) on a fault or a silent driver."""
-    check_writable(output, "--output")
-    if plot_path is not None:
-        check_writable(plot_path, "--plot")
+    outputs = Outputs(output, report_path or output.with_suffix(".report.txt"), plot_path)
+    outputs.check(("--output", "--report", "--plot"))
     _check_numbers(can_id, n_speeds, torque_range_nm, max_speed_rad_s)
     datasheet = resolve_motor(motor, default_catalog())
     if torque_range_nm is None:
         torque_range_nm = calibration_torque_range(datasheet)
     client_spec = with_torque_range(datasheet, torque_range_nm)
     plan = default_plan(client_spec, n_speeds, max_speed_rad_s)
-    unit = None
-    if not hardware:  # every input is read before anything is printed or opened
+    unit, settings = None, None
+    if hardware:
+        if bench_settings_path or bench_ideal or bench_motor:
+            raise ConfigError("--bench-settings, --bench-ideal, --bench-motor: not with --hardware")
+    else:  # every input is read before anything is printed or opened
         unit = load_motor_spec(bench_motor) if bench_motor else spread_unit(datasheet, spread_seed)
+        settings = _bench_settings(bench_settings_path, bench_ideal, spread_seed)
+        settings.check_reads(_largest_unit_limit_nm(datasheet), torque_range_nm)
     click.echo(
         f"driver MIT torque range for calibration: ±{torque_range_nm:g} N·m"
         + (" (configure the driver to it)" if hardware else ""),
@@ -135,11 +164,14 @@ def calibrate_command(
     bench_port = None
     try:
         pump = _noop
-        if unit is not None:
+        if unit is not None and settings is not None:
             bench_port = open_ports(config, "bench")["bench"]
-            bench = DynoBench(with_torque_range(unit, torque_range_nm), can_id, bench_port)
+            bench = DynoBench(
+                with_torque_range(unit, torque_range_nm), can_id, bench_port, settings
+            )
             pump = bench.serve
-            click.echo(f"emulated bench: {unit.name} with a hidden envelope", err=True)
+            kind = "ideal" if bench_ideal else "realistic"
+            click.echo(f"emulated {kind} bench: {unit.name} with a hidden envelope", err=True)
         client = BenchClient(client_spec, can_id, ports["bench"], pump)
         with click.progressbar(length=plan_length(plan), label="sweeping", file=sys.stderr) as bar:
             shown = [0]
@@ -148,14 +180,33 @@ def calibrate_command(
                 bar.update(done - shown[0])
                 shown[0] = done
 
-            report = calibrate(datasheet, client, plan, serial, output, plot_path, progress)
+            record = None if settings is None else settings.as_record()
+            report = calibrate(datasheet, client, plan, serial, outputs, record, progress)
     finally:
         for port in [*ports.values(), *([bench_port] if bench_port else [])]:
             port.close()
-    click.echo(_report(datasheet.envelope, report))
-    click.echo(f"wrote {report.path}")
-    if report.plot is not None:
-        click.echo(f"wrote {report.plot}")
+    if as_json:
+        click.echo(json.dumps(summary(report), indent=2))
+        return
+    click.echo(report_text(report), nl=False)
+    for path in (outputs.path, outputs.report, outputs.plot):
+        if path is not None:
+            click.echo(f"wrote {path}")
+
+
+def _bench_settings(path: Path | None, ideal: bool, seed: int) -> BenchSettings:
+    if path is not None and ideal:
+        raise ConfigError("--bench-settings and --bench-ideal: give one of them")
+    if path is not None:
+        return load_bench_settings(path)
+    return BenchSettings.ideal() if ideal else BenchSettings(seed=seed)
+
+
+def _largest_unit_limit_nm(datasheet: MotorSpec) -> float:
+    """The largest torque a unit of this datasheet may deliver (its +20% spread)."""
+    envelope = datasheet.envelope
+    directions = (envelope.positive, envelope.negative_or_mirror)
+    return (1.0 + UNIT_SPREAD) * max(d.braking_limit_nm for d in directions)
 
 
 def _check_numbers(
@@ -176,25 +227,3 @@ def _check_numbers(
 
 def _noop() -> None:
     """Real hardware answers by itself."""
-
-
-def _report(datasheet: EnvelopeParams, report: CalibrationReport) -> str:
-    lines = [f"{'':<12}{'parameter':<22}{'datasheet':>11}{'fitted':>11}{'change':>9}"]
-    for name in ("positive", "negative"):
-        before = datasheet.positive if name == "positive" else datasheet.negative_or_mirror
-        after = getattr(report.fit.envelope, name)
-        for attribute, label in (
-            ("peak_torque_nm", "peak N·m"),
-            ("knee_speed_rad_s", "knee rad/s"),
-            ("no_load_speed_rad_s", "no-load rad/s"),
-            ("braking_limit_nm", "braking N·m"),
-        ):
-            b, a = getattr(before, attribute), getattr(after, attribute)
-            lines.append(f"{name:<12}{label:<22}{b:>11.2f}{a:>11.2f}{100 * (a / b - 1):>8.1f}%")
-    sweep = report.sweep
-    refined = f" ({sweep.refined} added on the voltage line)" if sweep.refined else ""
-    lines.append(
-        f"fit RMS error {report.fit.rms_error_nm:.3f} N·m over {report.fit.samples_used} "
-        f"saturated samples{refined}; {sweep.commands} commands; {sweep.cool_downs} cool-downs"
-    )
-    return "\n".join(lines)
