@@ -11,9 +11,10 @@ per direction of rotation (τ_peak, ω_k, ω_0, τ_brake), z, τ_c and b shared.
 (`start_guess`): z, τ_c, b by linear least squares on the tares; then per direction the plateau's
 median and a line through the motoring limits between 3% and 97% of it (this is where a sweep
 that cannot see a limit is refused). Then all at once by `scipy.optimize.least_squares`; the
-intervals are Student-t on its covariance s² (JᵀJ)⁻¹ (s² the residual variance): cheap,
-deterministic and, for a model this close to linear, what a bootstrap would give (the benchmark
-checks their coverage). Samples taken above the derating start (thermal derating) are not
+intervals are Student-t on its covariance s² (JᵀJ)⁻¹ (s² the residual variance): cheap and
+deterministic, unlike a bootstrap. They assume independent residuals; cogging and speed
+ripple make neighbouring samples' errors alike, so the benchmark's coverage (docs) falls a
+little short of the stated confidence. Samples taken above the derating start (thermal derating) are not
 fitted. The continuous torque is thermal, not measured: it is kept from the datasheet.
 """
 
