@@ -445,6 +445,43 @@ CASES: list[tuple[str, dict[str, str], list[str], str]] = [
         ["calibrate", "AK80-9", "-o", "cal.yaml", "--bench-motor", "m.yaml"],
         "m.yaml: envelope.continuous_torque_nm: Input should be greater than 0",
     ),
+    (
+        "calibrate bench settings unknown key",
+        {"b.yaml": "transducer_noise: 0.01\n"},
+        ["calibrate", "AK80-9", "-o", "cal.yaml", "--bench-settings", "b.yaml"],
+        "b.yaml: transducer_noise: Extra inputs are not permitted",
+    ),
+    (
+        "calibrate bench settings negative noise",
+        {"b.yaml": "transducer_noise_fs: -0.01\n"},
+        ["calibrate", "AK80-9", "-o", "cal.yaml", "--bench-settings", "b.yaml"],
+        "b.yaml: transducer_noise_fs: Input should be greater than or equal to 0",
+    ),
+    (
+        "calibrate bench settings nan ripple",
+        {"b.yaml": "speed_ripple_hz: .nan\n"},
+        ["calibrate", "AK80-9", "-o", "cal.yaml", "--bench-settings", "b.yaml"],
+        "b.yaml: speed_ripple_hz: Input should be a finite number",
+    ),
+    (
+        "calibrate bench transducer below the peak",
+        {"b.yaml": "transducer_range_nm: 10\n"},
+        ["calibrate", "AK80-9", "-o", "cal.yaml", "--bench-settings", "b.yaml"],
+        "bench settings: transducer_range_nm 10 N·m is below what the driver may deliver "
+        "(21.6 N·m)",
+    ),
+    (
+        "calibrate bench settings and ideal",
+        {"b.yaml": "seed: 3\n"},
+        ["calibrate", "AK80-9", "-o", "cal.yaml", "--bench-settings", "b.yaml", "--bench-ideal"],
+        "--bench-settings and --bench-ideal: give one of them",
+    ),
+    (
+        "calibrate report unwritable",
+        {},
+        ["calibrate", "AK80-9", "-o", "cal.yaml", "--report", "/proc/cal.txt"],
+        "--report: cannot write /proc/cal.txt",
+    ),
 ]
 
 

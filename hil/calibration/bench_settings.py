@@ -67,14 +67,16 @@ class BenchSettings(BaseModel):
         return self.transducer_range_nm or driver_range_nm
 
     def check_reads(self, largest_unit_limit_nm: float, driver_range_nm: float) -> None:
-        """Before the sweep: a transducer whose range is below what a unit may deliver would
-        clip every reading at the peak (a ConfigError naming the setting)."""
+        """Before the sweep: a transducer whose range is below what the driver may deliver
+        (a unit's largest limit, or the driver's range where that is less) would clip the
+        readings at the peak (a ConfigError naming the setting)."""
         full_scale = self.full_scale_nm(driver_range_nm)
-        if full_scale <= largest_unit_limit_nm:
+        deliverable_nm = min(largest_unit_limit_nm, driver_range_nm)
+        if full_scale < deliverable_nm:
             raise ConfigError(
-                f"bench settings: transducer_range_nm {full_scale:g} N·m is at or below what a "
-                f"unit may deliver ({largest_unit_limit_nm:.1f} N·m): its readings would clip "
-                "at the peak; give a larger transducer_range_nm"
+                f"bench settings: transducer_range_nm {full_scale:g} N·m is below what the "
+                f"driver may deliver ({deliverable_nm:.1f} N·m): its readings would clip at "
+                "the peak; give a larger transducer_range_nm"
             )
 
     def as_record(self) -> dict[str, Any]:

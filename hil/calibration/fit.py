@@ -14,8 +14,8 @@ that cannot see a limit is refused). Then all at once by `scipy.optimize.least_s
 intervals are Student-t on its covariance s² (JᵀJ)⁻¹ (s² the residual variance): cheap and
 deterministic, unlike a bootstrap. They assume independent residuals; cogging and speed
 ripple make neighbouring samples' errors alike, so the benchmark's coverage (docs) falls a
-little short of the stated confidence. Samples taken above the derating start (thermal derating) are not
-fitted. The continuous torque is thermal, not measured: it is kept from the datasheet.
+little short of the stated confidence. Samples taken above the derating start (thermal
+derating) are not fitted. The continuous torque is thermal, not measured: it is kept from the datasheet.
 """
 
 from collections.abc import Sequence
