@@ -15,7 +15,8 @@ intervals are Student-t on its covariance s² (JᵀJ)⁻¹ (s² the residual var
 deterministic, unlike a bootstrap. They assume independent residuals; cogging and speed
 ripple make neighbouring samples' errors alike, so the benchmark's coverage (docs) falls a
 little short of the stated confidence. Samples taken above the derating start (thermal
-derating) are not fitted. The continuous torque is thermal, not measured: it is kept from the datasheet.
+derating) are not fitted. The continuous torque is thermal, not measured: it is kept from the
+datasheet.
 """
 
 from collections.abc import Sequence

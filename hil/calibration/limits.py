@@ -32,8 +32,10 @@ class FitError(HilError):
 
 
 def plateau_peak(torque: np.ndarray) -> float:
-    """The peak from motoring limits: the median of those within 1.5% of the largest."""
-    return float(np.median(torque[torque >= PLATEAU_BAND * torque.max()]))
+    """The peak from motoring limits: the median of those within 1.5% of the largest (the
+    largest itself where all are about zero, as above the no-load speed)."""
+    largest = torque.max()
+    return float(np.median(torque[torque >= largest - (1 - PLATEAU_BAND) * abs(largest)]))
 
 
 def on_voltage_line(torque: np.ndarray, peak: float) -> np.ndarray:
