@@ -1,10 +1,13 @@
 """Sweep throughput: the same N cells run with one worker, then with two, side by side in one
 run; target: two workers take ≤ 0.6 × N × one run's wall time (a run: its whole `hil run`
-process, interpreter start included).
+process, interpreter start included). Beside it, the machine's floor: two processes of fixed
+work at once against one alone (on a host that lends its vCPUs elsewhere, two workers can do
+no better than that ratio).
 
 Run: .venv/bin/python -m bench.bench_sweep [N] [SIMULATED_S]
 """
 
+import subprocess
 import sys
 import tempfile
 import time
@@ -18,6 +21,25 @@ from hil.sweep.runner import run_sweep
 from hil.sweep.spec import load_sweep
 
 TIMEOUT_S = 1800.0
+FIXED_WORK = "sum(i * i for i in range(30_000_000))"
+"""Pure-Python work of a few seconds, the kind a lock-step tick is made of."""
+
+
+def fixed_work_s(copies: int) -> float:
+    """Wall time of `copies` processes each doing FIXED_WORK at once."""
+    started = time.perf_counter()
+    processes = [subprocess.Popen([sys.executable, "-c", FIXED_WORK]) for _ in range(copies)]
+    for process in processes:
+        process.wait()
+    return time.perf_counter() - started
+
+
+def machine_floor() -> str:
+    alone_s, two_s = fixed_work_s(1), fixed_work_s(2)
+    return (
+        f"machine floor: fixed work {alone_s:.1f} s alone, two copies at once {two_s:.1f} s "
+        f"(best total/(N·run) with two workers here now: {two_s / (2 * alone_s):.2f})"
+    )
 
 
 def sweep_file(folder: Path, n: int, simulated_s: float) -> Path:
@@ -56,6 +78,7 @@ def main() -> None:
                 f"{workers:>8}{total_s:>10.1f}{np.median(runs):>11.1f}"
                 f"{np.percentile(runs, 99):>11.1f}{total_s / (n * single_s):>15.2f}"
             )
+    print(machine_floor())
 
 
 if __name__ == "__main__":

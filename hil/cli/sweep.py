@@ -164,10 +164,10 @@ def plot_command(folder: Path, x_key: str, y_key: str, value: str, output: Path 
     panel each."""
     from hil.plots.sweep import plot_heat_map  # matplotlib loads here only
 
-    keys = read_index(folder)["keys"]
-    rows = read_results(folder)
+    index = read_index(folder)
+    keys, rows = index["keys"], read_results(folder)
     path = output or folder / "heatmap.png"
-    title = f"hil sweep {folder}: {value}"
+    title = f"hil sweep {Path(index['sweep_file']).name}: {value}"
     click.echo(f"wrote {plot_heat_map(rows, keys, x_key, y_key, value, path, title)}")
 
 
