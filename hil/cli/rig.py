@@ -13,6 +13,7 @@ from hil.bus.ports import open_ports
 from hil.cli.options import ExperimentOptions, experiment_options
 from hil.cli.summary import bus_row, distance_m, format_table, rig_rows, tail_rows
 from hil.errors import ConfigError
+from hil.files import temporary_name, write_json_atomically
 from hil.runtime.alone import run_alone
 from hil.runtime.loop import NodeLoop
 from hil.runtime.node import NodeError
@@ -88,7 +89,7 @@ def rig(
     controller left motor mode (and, in lock-step, went quiet), 1 otherwise, 130 on Ctrl-C."""
     # the rig (and MuJoCo) imported here only: every spawned node re-imports the CLI
     from hil.rig.ground_truth import end_reason, ground_truth
-    from hil.rig.ready import ready_description, temporary_name, write_json_atomically
+    from hil.rig.ready import ready_description
 
     rig_options = {"lockstep_motors": _joints(lockstep_motors), "end_on_fall": until_fall}
     experiment = options.load("hil rig options", {"hold_s": hold_s}, rig_options)

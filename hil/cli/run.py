@@ -12,7 +12,7 @@ from hil.cli.options import ExperimentOptions, experiment_options
 from hil.cli.run_json import run_document
 from hil.cli.summary import comparison_rows, format_table, outcome, summary_rows
 from hil.config.experiment import Experiment
-from hil.rig.ready import write_json_atomically
+from hil.files import write_json_atomically
 from hil.runtime.launch import HilSession
 from motor_models.config_io import check_writable, load_model, parse_yaml, validate
 from motor_models.errors import ConfigError

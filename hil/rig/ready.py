@@ -3,15 +3,12 @@ once every bus is open, for a controller in another process (or language) to wai
 read. It holds everything `can.Bus(interface=..., channel=..., **kwargs)` needs per bus, and
 per motor its bus, id, protocol and that protocol's ranges (MIT bytes are scaled by them)."""
 
-import json
 import os
-from pathlib import Path
 from typing import Any
 
 from hil.bus.ports import BusConfig
 from hil.config.experiment import Experiment
 from hil.config.wiring import WiredJoint, Wiring
-from hil.errors import HilError
 from motor_models.protocols.sensors import FOOT_CONTACT_ID, IMU_ORIENTATION_ID, IMU_RATE_ID
 from motor_models.spec import MitProtocol
 
@@ -63,21 +60,3 @@ def ready_description(
             else []
         },
     }
-
-
-def temporary_name(path: Path) -> Path:
-    """Where `write_json_atomically` writes before the rename (also what a writability check
-    may create: a reader waiting for `path` itself must never see it empty)."""
-    return path.with_name(f".{path.name}.{os.getpid()}.tmp")
-
-
-def write_json_atomically(path: Path, document: dict[str, Any]) -> None:
-    """Write to a temporary name, then rename: a reader polling for the file never sees half
-    of it."""
-    temporary = temporary_name(path)
-    try:
-        temporary.write_text(json.dumps(document, indent=2) + "\n")
-        temporary.replace(path)
-    except OSError as exc:
-        temporary.unlink(missing_ok=True)
-        raise HilError(f"cannot write {path}: {exc}") from exc

@@ -4,7 +4,6 @@ so that a reader, or a Ctrl-C, never meets half a file."""
 
 import csv
 import json
-import os
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -12,6 +11,7 @@ from typing import Any
 import pyarrow as pa
 import pyarrow.parquet as pq
 
+from hil.files import write_atomically
 from hil.sweep.cell_process import CellRun
 from hil.sweep.spec import Cell
 from motor_models.errors import ConfigError
@@ -80,15 +80,15 @@ def write_results(folder: Path, rows: Sequence[Row], keys: Sequence[str]) -> Non
     row yet, the header alone."""
     ordered = sorted(rows, key=lambda row: int(row["cell"]))
     names = columns(keys)
-    csv_tmp = folder / f".{CSV}.{os.getpid()}.tmp"
-    with csv_tmp.open("w", newline="") as handle:
-        writer = csv.DictWriter(handle, fieldnames=names)
-        writer.writeheader()
-        writer.writerows(ordered)
-    csv_tmp.replace(folder / CSV)
-    parquet_tmp = folder / f".{PARQUET}.{os.getpid()}.tmp"
-    pq.write_table(_table(ordered, names), parquet_tmp)
-    parquet_tmp.replace(folder / PARQUET)
+
+    def write_csv(path: Path) -> None:
+        with path.open("w", newline="") as handle:
+            writer = csv.DictWriter(handle, fieldnames=names)
+            writer.writeheader()
+            writer.writerows(ordered)
+
+    write_atomically(folder / CSV, write_csv)
+    write_atomically(folder / PARQUET, lambda path: pq.write_table(_table(ordered, names), path))
 
 
 def read_results(folder: Path) -> list[Row]:
