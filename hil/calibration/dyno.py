@@ -8,7 +8,8 @@ One-joint model, one 1 ms step per motor command frame (lock-step in frame time)
     T ← thermal(τ_applied, dt)                supplies whatever torque the motor makes
 
 The driver sees (θ, ω, T) and limits its torque with its own (the unit's true) envelope; the
-tool is never told that envelope. The dyno speaks two frames (little-endian float32):
+tool is never told that envelope. The dyno speaks two frames (little-endian float32, packed
+with cantools from `motor_models.protocols.dyno`, which `hil can dbc` writes out):
 
     DYNO_SET_SPEED  0x0C0  4 bytes  speed setpoint, rad/s (at the joint)
     DYNO_STATUS     0x0C1  8 bytes  measured speed, rad/s | shaft torque, N·m
@@ -18,7 +19,6 @@ Faults for tests: the driver stops answering after n commands, or raises a fault
 """
 
 import random
-import struct
 from dataclasses import dataclass
 
 from hil.bus.ports import BusPort
@@ -26,26 +26,17 @@ from hil.errors import HilError
 from motor_models.envelope import DirectionParams, EnvelopeParams
 from motor_models.firmware import JointMeasurement, make_firmware
 from motor_models.firmware.base import DriverFirmware
-from motor_models.frames import CanFrame, FrameLike
+from motor_models.frames import FrameLike
+from motor_models.protocols import dyno as dyno_frames
+from motor_models.protocols.dyno import decode_status, set_speed_frame
 from motor_models.spec import MotorSpec
 from motor_models.thermal import ThermalModel
 
-DYNO_SET_SPEED_ID = 0x0C0
-DYNO_STATUS_ID = 0x0C1
-_SET = struct.Struct("<f")
-_STATUS = struct.Struct("<ff")
+__all__ = ["DYNO_SET_SPEED_ID", "DYNO_STATUS_ID", "decode_status", "set_speed_frame"]
+DYNO_SET_SPEED_ID = dyno_frames.SET_SPEED_ID
+DYNO_STATUS_ID = dyno_frames.STATUS_ID
 STEP_S = 0.001
 ACCELERATION_RAD_S2 = 200.0
-
-
-def set_speed_frame(speed_rad_s: float) -> CanFrame:
-    return CanFrame(DYNO_SET_SPEED_ID, _SET.pack(speed_rad_s))
-
-
-def decode_status(frame: FrameLike) -> tuple[float, float]:
-    """(measured speed rad/s, shaft torque N·m) of a DYNO_STATUS frame."""
-    speed, torque = _STATUS.unpack(bytes(frame.data))
-    return float(speed), float(torque)
 
 
 def spread_unit(spec: MotorSpec, seed: int, spread: float = 0.2) -> MotorSpec:
@@ -116,10 +107,10 @@ class DynoBench:
 
     def serve(self) -> None:
         while (message := self.port.recv(0.0)) is not None:
-            if message.arbitration_id == DYNO_SET_SPEED_ID and len(message.data) == _SET.size:
-                self.speed_set_rad_s = _SET.unpack(bytes(message.data))[0]
-                status = _STATUS.pack(self.speed_rad_s, self.driver.torque_nm)
-                self.port.send(CanFrame(DYNO_STATUS_ID, status))
+            if message.arbitration_id == DYNO_SET_SPEED_ID and len(message.data) == 4:
+                self.speed_set_rad_s = dyno_frames.decode_set_speed(message)
+                status = dyno_frames.status_frame(self.speed_rad_s, self.driver.torque_nm)
+                self.port.send(status)
             elif self.driver.addressed_to_me(message.arbitration_id):
                 self._motor_frame(message)
 

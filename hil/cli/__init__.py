@@ -5,6 +5,7 @@ from collections.abc import Sequence
 import click
 
 from hil.cli.calibrate import calibrate_command
+from hil.cli.can import can_command
 from hil.cli.controller import controller
 from hil.cli.motors import motors
 from hil.cli.rig import rig
@@ -31,6 +32,7 @@ cli.add_command(motors)
 cli.add_command(calibrate_command)
 cli.add_command(walk)
 cli.add_command(sweep)
+cli.add_command(can_command)
 
 
 def main(args: Sequence[str] | None = None) -> None:

@@ -1,6 +1,7 @@
-"""ODrive CANSimple (firmware 0.6): the messages this project speaks, decoded with cantools from
-the DBC shipped in `motor_models/data/odrive_cansimple.dbc`, so SavvyCAN, Wireshark or
-`cantools monitor` decode the same frames.
+"""ODrive CANSimple (firmware 0.6): the messages this project speaks, encoded and decoded with
+cantools from the message set of `motor_models.protocols.odrive_dbc` (ODrive's official DBC),
+which `motor_models/data/odrive_cansimple.dbc` (node 0) and `hil can dbc` (every node of a
+wiring) write out, so SavvyCAN, Wireshark or `cantools monitor` decode the same frames.
 
 Arbitration id = node_id << 5 | cmd_id (11-bit standard ids, node_id <= 0x3F). Payloads are
 little-endian; positions in motor turns, velocities in turns/s, torque in motor-side N·m.
@@ -11,13 +12,14 @@ import math
 from dataclasses import dataclass
 from enum import IntEnum, IntFlag
 from functools import cache
-from importlib import resources
 from typing import Any
 
 import cantools
 
 from motor_models.errors import ProtocolError
 from motor_models.frames import CanFrame, FrameLike
+from motor_models.protocols.dbc_database import database_of
+from motor_models.protocols.odrive_dbc import node_messages
 
 NODE_ID_MAX = 0x3F
 
@@ -59,11 +61,8 @@ class AxisError(IntFlag):
 
 @cache
 def database() -> Any:
-    """The CANSimple DBC, parsed once."""
-    with resources.as_file(
-        resources.files("motor_models") / "data" / "odrive_cansimple.dbc"
-    ) as path:
-        return cantools.database.load_file(str(path))
+    """Node 0's CANSimple messages (frame id = cmd id), built once."""
+    return database_of(node_messages(0))
 
 
 def arbitration_id(node_id: int, cmd: Cmd) -> int:
