@@ -192,7 +192,8 @@ def test_wall_clock_frames_arrive_paced_at_the_bitrate() -> None:
 
 def test_python_can_logger_opens_the_timed_bus_over_udp_multicast(tmp_path) -> None:  # type: ignore[no-untyped-def]
     """python-can's own tool, `can.logger`, opens the plugin by its interface name; frames
-    from another process reach it through the wrapped bus."""
+    from another process's timed bus reach it through the wrapped bus, shown on the channel
+    it opened (not the sender's internal tag)."""
     port, group = free_udp_port(), "239.74.163.77"
     out = tmp_path / "logger.out"
     with out.open("w") as sink:
@@ -202,7 +203,7 @@ def test_python_can_logger_opens_the_timed_bus_over_udp_multicast(tmp_path) -> N
              f"port={port}"],
             stdout=sink, stderr=subprocess.STDOUT,
         )  # fmt: skip
-    sender = can.Bus(interface="udp_multicast", channel=group, port=port)
+    sender = TimedBus(group, bitrate=250000, inner_interface="udp_multicast", port=port)
     try:
         deadline = time.monotonic() + 30
         while "ID:      123" not in out.read_text():
@@ -215,6 +216,29 @@ def test_python_can_logger_opens_the_timed_bus_over_udp_multicast(tmp_path) -> N
         logger.terminate()
         logger.wait(10)
     assert "Connected to TimedBus: timed 250000 bit/s over udp_multicast" in out.read_text()
+    assert f"Channel: {group}" in out.read_text() and "timed:" not in out.read_text()
+
+
+def test_detect_available_configs_lists_open_channels_and_each_wrappable_one() -> None:
+    """`can.detect_available_configs` answers for the plugin: this process's timed channels,
+    then a timed bus over each channel its transports detect; each config opens."""
+    bus = can.Bus(interface="timed", channel="detect-me", inner_interface="virtual")
+    try:
+        configs = can.detect_available_configs(interfaces=["timed"])
+    finally:
+        bus.shutdown()
+    assert configs[0] == {
+        "interface": "timed",
+        "channel": "detect-me",
+        "inner_interface": "virtual",
+    }
+    wrapped = {c["inner_interface"] for c in configs[1:]}
+    assert "virtual" in wrapped and "udp_multicast" in wrapped, configs
+    for config in configs[1:]:
+        if config["inner_interface"] == "virtual":
+            opened = can.Bus(**config, clock=SimClock())
+            assert isinstance(opened, TimedBus)
+            opened.shutdown()
 
 
 def test_a_failing_wrapped_bus_is_counted_and_the_timed_bus_goes_on() -> None:

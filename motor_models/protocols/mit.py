@@ -11,8 +11,9 @@ Reply: B0 = driver id, B1-B2 = position 16 bit, B3 = v[11:4], B4 = v[3:0]<<4 | i
 B5 = i[7:0] (torque, 12 bit); the CubeMars 8-byte reply adds B6 = temperature (unsigned °C) and
 B7 = error code. The driver listens on its id and answers on the master id (default 0).
 
-Hand-packed rather than DBC: the quantization truncates in float32 (a DBC rounds in double), the
-special frames overlay valid command bit patterns, and the scales differ per motor model.
+Hand-packed rather than encoded from a DBC: the quantization truncates in float32 (a DBC rounds
+in double) and the special frames overlay valid command bit patterns. For outside tools,
+`motor_models.protocols.mit_dbc` describes the same frames as a decode-only DBC.
 """
 
 from dataclasses import dataclass

@@ -20,10 +20,11 @@ import os
 import threading
 import time
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, cast
 
 import can
 import numpy as np
+from can.typechecking import AutoDetectedConfig
 
 from hil.bus.timing.clock import WALL_CLOCK, Clock, SimClock
 from hil.bus.timing.faults import LinkFaults
@@ -34,6 +35,8 @@ from motor_models.errors import ProtocolError
 DEFAULT_TX_QUEUE_FRAMES = 64
 """Transmit queue per node; a send beyond it is dropped and counted (`tx_overflow`)."""
 IDLE_WAIT_S = 0.05
+WRAPPED_INTERFACES = ("virtual", "udp_multicast", "socketcan")
+"""The transports this project runs the timed bus over (`hil.bus.ports`)."""
 
 _media: dict[str, "_SharedMedium"] = {}
 _media_lock = threading.Lock()
@@ -55,7 +58,9 @@ class _SharedMedium:
 
     def __init__(self, channel: str, settings: BusSettings, inner: dict[str, Any] | None) -> None:
         self.settings = settings
+        self.inner_interface = None if inner is None else str(inner["interface"])
         self.tag = f"timed:{os.getpid()}:{id(self)}"
+        """Marks this process's frames on the wrapped bus (its echoes are dropped by it)."""
         self.inner = None if inner is None else can.Bus(**inner)
         forward = None if self.inner is None else self._forward
         rng = np.random.default_rng(settings.seed)
@@ -141,6 +146,14 @@ def _release(channel: str, shared: _SharedMedium) -> None:
             shared.close()
 
 
+def _config(channel: Any, inner_interface: str | None) -> AutoDetectedConfig:
+    """A config `can.Bus(**config)` opens; `inner_interface` is one of TimedBus's kwargs."""
+    config: dict[str, Any] = {"interface": "timed", "channel": channel}
+    if inner_interface is not None:
+        config["inner_interface"] = inner_interface
+    return cast(AutoDetectedConfig, config)
+
+
 class TimedBus(can.BusABC):
     """A python-can bus with a real bus's timing and faults (see the module doc)."""
 
@@ -220,13 +233,27 @@ class TimedBus(can.BusABC):
                 if self._simulated:
                     medium.advance(self._clock.now_s())
                 if inbox:
-                    return inbox.popleft(), False
+                    message = inbox.popleft()
+                    message.channel = self._channel  # not the sender's tag (`_SharedMedium.tag`)
+                    return message, False
                 if self._simulated:
                     return None, False  # simulated time does not pass by waiting
                 remaining = None if deadline is None else deadline - time.monotonic()
                 if remaining is not None and remaining <= 0.0:
                     return None, False
                 medium.lock.wait(remaining)
+
+    @staticmethod
+    def _detect_available_configs() -> list[AutoDetectedConfig]:
+        """`can.detect_available_configs(interfaces=["timed"])`: the timed channels open in
+        this process, then a timed bus over each channel the transports it wraps detect."""
+        with _media_lock:
+            configs = [_config(c, shared.inner_interface) for c, shared in _media.items()]
+        open_channels = {c["channel"] for c in configs}
+        for inner in can.detect_available_configs(interfaces=list(WRAPPED_INTERFACES)):
+            if inner["channel"] not in open_channels:
+                configs.append(_config(inner["channel"], inner["interface"]))
+        return configs
 
     def fileno(self) -> int:
         return -1
