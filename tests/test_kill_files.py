@@ -90,19 +90,20 @@ def test_repair_keeps_every_complete_chunk_of_a_cut_recording(cut: int, tmp_path
     path.write_bytes(data[: random.Random(cut).randrange(len(data) // 3, len(data) - 20)])
     before = _sequences(path)[KEY]  # the streaming read: every complete chunk
     repaired = repair_recording(path)
-    assert not repaired.complete and repaired.messages == len(before)
+    copies = 2  # each event: its JSON message and its foxglove.Log
+    assert not repaired.complete and repaired.messages == copies * len(before)
     with path.open("rb") as file:
         reader = make_reader(file)
         summary = reader.get_summary()
         assert summary is not None and summary.statistics is not None
-        assert summary.statistics.message_count == len(before)
-        sequences = [m.sequence for _, _, m in reader.iter_messages()]
+        assert summary.statistics.message_count == copies * len(before)
+        sequences = [m.sequence for _, _, m in reader.iter_messages(topics=[KEY])]
         assert sequences == list(range(len(before)))
         metadata = {m.name: m.metadata for m in reader.iter_metadata()}
     assert metadata["run_info"]["controller"] == json.dumps({"run_id": "hil-test"})
     assert metadata["repair"]["dropped_tail_bytes"] == str(repaired.dropped_bytes)
     schemas = {s.name for s in summary.schemas.values()}
-    assert "events/log" in schemas and len(schemas) == 7  # every schema, used or not
+    assert "events/log" in schemas and len(schemas) == 8  # every schema, used or not
     assert repair_recording(path).complete  # a second repair changes nothing
 
 
@@ -233,8 +234,8 @@ def _repair(path: Path) -> str:
 
 
 def _check_recording(path: Path) -> int:
-    """Readable by mcap's seeking reader; every key's sequences 0..last, no gap. The last log
-    time (ns)."""
+    """Readable by mcap's seeking reader; every key's sequences 0..last, no gap. The last
+    publish time (the publishers' wall clock, ns; log time is the run's clock)."""
     with path.open("rb") as file:
         reader = make_reader(file)
         summary = reader.get_summary()
@@ -243,7 +244,7 @@ def _check_recording(path: Path) -> int:
         last_ns = 0
         for _, channel, message in reader.iter_messages():
             per_key.setdefault(channel.topic, []).append(message.sequence)
-            last_ns = max(last_ns, message.log_time)
+            last_ns = max(last_ns, message.publish_time)
     assert summary.statistics.message_count == sum(len(s) for s in per_key.values()) > 1000
     assert "hil/rabbit/joints/command" in per_key
     for key, sequences in per_key.items():

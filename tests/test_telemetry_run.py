@@ -5,7 +5,6 @@ undecodable payloads are counted and reported once per key; a subscriber started
 node listens joins at once."""
 
 import json
-import select
 import signal
 import socket
 import subprocess
@@ -16,6 +15,7 @@ from pathlib import Path
 
 import numpy as np
 from mcap.reader import make_reader
+from processes import Reader, await_line
 
 from controller.walk_run import WalkConfig
 from hil.bus.ports import BusConfig, BusTiming
@@ -69,41 +69,6 @@ def _subscriber(command: str, experiment: Experiment, *args: str) -> subprocess.
     )
 
 
-class _Reader:
-    """A thread that reads a process's stdout to its end."""
-
-    def __init__(self, process: subprocess.Popen[str]) -> None:
-        self.process = process
-        self.lines: list[str] = []
-        self.thread = threading.Thread(target=self._read, daemon=True)
-        self.thread.start()
-
-    def _read(self) -> None:
-        assert self.process.stdout is not None
-        for line in self.process.stdout:
-            self.lines.append(line)
-
-    def text(self, timeout_s: float) -> str:
-        self.process.wait(timeout=timeout_s)
-        self.thread.join(timeout_s)
-        return "".join(self.lines)
-
-
-def _await_line(process: subprocess.Popen[str], start: str, timeout_s: float) -> None:
-    """Read the process's stderr until a line starting with `start` (the rest stays unread)."""
-    assert process.stderr is not None
-    deadline = time.monotonic() + timeout_s
-    while True:
-        remaining = deadline - time.monotonic()
-        assert remaining > 0, f"no line {start!r} on stderr within {timeout_s:g} s"
-        ready, _, _ = select.select([process.stderr], [], [], remaining)
-        if ready:
-            line = process.stderr.readline()
-            assert line, f"stderr closed before {start!r} (exit {process.poll()})"
-            if line.startswith(start):
-                return
-
-
 def test_recorder_receives_every_message_of_a_lockstep_run(tmp_path: Path) -> None:
     path = tmp_path / "run.mcap"
     result = HilSession(_experiment(10.0), record=path).run()
@@ -113,7 +78,11 @@ def test_recorder_receives_every_message_of_a_lockstep_run(tmp_path: Path) -> No
         reader = make_reader(stream)
         summary = reader.get_summary()
         assert summary is not None
-        schemas = {s.name: json.loads(s.data) for s in summary.schemas.values()}
+        schemas = {
+            s.name: json.loads(s.data)
+            for s in summary.schemas.values()
+            if s.encoding == "jsonschema"  # not foxglove.Log's protobuf schema
+        }
         topics = {c.topic: c for c in summary.channels.values()}
         counts = summary.statistics.channel_message_counts if summary.statistics else {}
         for suffix in PER_TICK_KEYS:
@@ -255,9 +224,9 @@ def test_echo_stats_and_live_view_follow_a_run() -> None:
         "live": _subscriber("live", experiment, "--port", port, "--duration", "600"),
     }
     for follower in followers.values():  # each has started and declared its subscription
-        _await_line(follower, "subscribed to ", timeout_s=120.0)
+        await_line(follower, "subscribed to ", timeout_s=120.0)
     # their output is read while the run goes on: a full pipe would stall a follower
-    readers = {name: _Reader(p) for name, p in followers.items()}
+    readers = {name: Reader(p) for name, p in followers.items()}
     assert HilSession(experiment).run().ok
     for follower in followers.values():  # the run is over: Ctrl-C, and each prints its end
         follower.send_signal(signal.SIGINT)

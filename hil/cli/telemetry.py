@@ -1,6 +1,7 @@
 """`hil telemetry echo|stats|record|plot|live`: the subscribers. They connect to the nodes'
 endpoints (default: the controller's and the rig's on this host) and never touch the loop.
-`hil telemetry repair`: a recording or CAN log cut by a kill, made complete."""
+`hil telemetry repair`: a recording or CAN log cut by a kill, made complete; `check`: every
+message of a recording decoded as an outside tool decodes it."""
 
 import sys
 import time
@@ -9,7 +10,7 @@ from pathlib import Path
 import click
 
 from hil.histogram import summary_us
-from hil.telemetry.config import check_endpoint
+from hil.telemetry.config import SessionMode, check_endpoint, open_session
 from hil.telemetry.record import read_recording, record
 from hil.telemetry.schema import to_json_values
 from hil.telemetry.subscribe import Subscription
@@ -37,6 +38,21 @@ _connect = click.option(
     "endpoints when it starts.",
 )
 _key = click.option("--key", default="hil/**", show_default=True, help="Key expression to follow.")
+_mode = click.option(
+    "--mode",
+    type=click.Choice(["peer", "client"]),
+    default="peer",
+    show_default=True,
+    help="Zenoh session mode: peer to --connect to the nodes themselves, client to --connect "
+    "to a router (`hil telemetry router`; a client keeps one connection: to two nodes it "
+    "would hear only one).",
+)
+_run = click.option(
+    "--run",
+    "run_id",
+    metavar="RUN_ID",
+    help="Only this run's messages (the run id `hil run` prints; every sample carries it).",
+)
 _duration = click.option(
     "--duration", "duration_s", type=float, help="Stop after this many seconds [default: Ctrl-C]."
 )
@@ -52,6 +68,10 @@ def _subscribed(key: str, connect: tuple[str, ...]) -> None:
     click.echo(f"subscribed to {key} via {', '.join(connect)}", err=True)
 
 
+def _session_mode(mode: str) -> SessionMode:
+    return "client" if mode == "client" else "peer"
+
+
 def _until(duration_s: float | None) -> float:
     return time.monotonic() + duration_s if duration_s is not None else float("inf")
 
@@ -59,10 +79,14 @@ def _until(duration_s: float | None) -> float:
 @telemetry.command()
 @_connect
 @_key
+@_mode
+@_run
 @_duration
-def echo(connect: tuple[str, ...], key: str, duration_s: float | None) -> None:
+def echo(
+    connect: tuple[str, ...], key: str, mode: str, run_id: str | None, duration_s: float | None
+) -> None:
     """Print every message, decoded, one line each."""
-    subscription = Subscription(list(connect), key)
+    subscription = Subscription(list(connect), key, mode=_session_mode(mode), run_id=run_id)
     _subscribed(key, connect)
     end = _until(duration_s)
     try:
@@ -81,10 +105,16 @@ def echo(connect: tuple[str, ...], key: str, duration_s: float | None) -> None:
 @telemetry.command()
 @_connect
 @_key
+@_mode
+@_run
 @_duration
-def stats(connect: tuple[str, ...], key: str, duration_s: float | None) -> None:
+def stats(
+    connect: tuple[str, ...], key: str, mode: str, run_id: str | None, duration_s: float | None
+) -> None:
     """Per key: messages, rate, sequence gaps, latency (printed at the end)."""
-    subscription = Subscription(list(connect), key, count_missed_start=False)
+    subscription = Subscription(
+        list(connect), key, count_missed_start=False, mode=_session_mode(mode), run_id=run_id
+    )
     _subscribed(key, connect)
     end = _until(duration_s)
     try:
@@ -113,12 +143,19 @@ def stats(connect: tuple[str, ...], key: str, duration_s: float | None) -> None:
 @click.argument("path", type=click.Path(dir_okay=False, path_type=Path))
 @_connect
 @_key
+@_mode
+@_run
 @_duration
 def record_command(
-    path: Path, connect: tuple[str, ...], key: str, duration_s: float | None
+    path: Path,
+    connect: tuple[str, ...],
+    key: str,
+    mode: str,
+    run_id: str | None,
+    duration_s: float | None,
 ) -> None:
     """Record to an MCAP file (Foxglove opens it) until Ctrl-C or --duration."""
-    subscription = Subscription(list(connect), key)
+    subscription = Subscription(list(connect), key, mode=_session_mode(mode), run_id=run_id)
     _subscribed(key, connect)
     end = _until(duration_s)
     try:
@@ -154,6 +191,27 @@ def plot(path: Path, out_dir: Path) -> None:
         click.echo(f"{path}: cut short; plotting its complete chunks", err=True)
     for written in plot_recording(recording, out_dir):
         click.echo(f"wrote {written}")
+
+
+@telemetry.command()
+@click.argument("path", type=click.Path(exists=True, dir_okay=False, path_type=Path))
+def check(path: Path) -> None:
+    """Open a recording as an outside tool does (the mcap package's seeking reader) and decode
+    every message: JSON against its channel's JSON Schema, protobuf (foxglove.Log) with its
+    schema's message type. One line a channel; exit 1 when a message does not decode."""
+    from hil.telemetry.check import check_recording
+
+    checks = check_recording(path)
+    for c in checks:
+        failure = f"; first: {c.first_failure}" if c.failed else ""
+        click.echo(
+            f"{c.topic}  {c.schema} ({c.encoding}): {c.messages - c.failed} of {c.messages} "
+            f"decoded{failure}"
+        )
+    failed = sum(c.failed for c in checks)
+    click.echo(f"{path}: {len(checks)} channels, {failed} messages failed to decode", err=True)
+    if failed:
+        raise SystemExit(1)
 
 
 @telemetry.command()
@@ -204,21 +262,34 @@ def repair(path: Path, output: Path | None) -> None:
 @telemetry.command()
 @_connect
 @_key
+@_mode
+@_run
 @_duration
 @click.option("--port", type=int, default=8765, show_default=True, help="WebSocket port.")
-def live(connect: tuple[str, ...], key: str, duration_s: float | None, port: int) -> None:
+def live(
+    connect: tuple[str, ...],
+    key: str,
+    mode: str,
+    run_id: str | None,
+    duration_s: float | None,
+    port: int,
+) -> None:
     """A live view: a Foxglove WebSocket server (foxglove-sdk) forwarding every key as a JSON
-    channel; open Foxglove, "Open connection", ws://localhost:PORT."""
+    channel, and the events also as foxglove.Log (Log panel), at the run's clock; open
+    Foxglove, "Open connection", ws://localhost:PORT."""
     import foxglove
+    from foxglove.channels import LogChannel
 
-    from hil.telemetry.schema import json_schema
+    from hil.telemetry.foxglove_log import LOG_TOPIC_SUFFIX, event_log, run_time_ns
+    from hil.telemetry.schema import EVENTS, json_schema
 
-    subscription = Subscription(list(connect), key)
+    subscription = Subscription(list(connect), key, mode=_session_mode(mode), run_id=run_id)
 
     _subscribed(key, connect)
     server = foxglove.start_server(name="qp-hil", port=port)
     click.echo(f"Foxglove WebSocket server on ws://127.0.0.1:{server.port}", err=True)
     channels: dict[str, foxglove.Channel] = {}
+    log_channels: dict[str, LogChannel] = {}
     forwarded = 0
     end = _until(duration_s)
     try:
@@ -226,12 +297,17 @@ def live(connect: tuple[str, ...], key: str, duration_s: float | None, port: int
             arrival = subscription.receive(0.1)
             if arrival is None:
                 continue
+            message, log_time = arrival.message, run_time_ns(arrival.message)
             channel = channels.get(arrival.key)
             if channel is None:
-                schema = json_schema(arrival.message.type)
+                schema = json_schema(message.type)
                 channel = foxglove.Channel(arrival.key, schema=schema, message_encoding="json")
                 channels[arrival.key] = channel
-            channel.log(to_json_values(arrival.message), log_time=arrival.arrival_ns)
+            channel.log(to_json_values(message), log_time=log_time)
+            if message.type is EVENTS:
+                topic = arrival.key + LOG_TOPIC_SUFFIX
+                log_channel = log_channels.setdefault(topic, LogChannel(topic))
+                log_channel.log(event_log(message, arrival.key), log_time=log_time)
             forwarded += 1
     except KeyboardInterrupt:
         pass
@@ -246,3 +322,29 @@ def _report_problems(subscription: Subscription) -> None:
     for problem in subscription.problems:
         click.echo(f"skipped undecodable messages: {problem}", err=True)
     sys.stderr.flush()
+
+
+@telemetry.command()
+@click.option(
+    "--listen",
+    multiple=True,
+    default=("tcp/127.0.0.1:7447",),
+    show_default=True,
+    callback=_endpoints,
+    help="Endpoint to listen on (repeatable); tcp/0.0.0.0:7447 for other machines.",
+)
+@_duration
+def router(listen: tuple[str, ...], duration_s: float | None) -> None:
+    """A Zenoh router for telemetry: the nodes connect to it (`telemetry.connect` in the
+    experiment) and so do subscribers in client mode (`--mode client --connect ENDPOINT`), on
+    this host or others. Runs until Ctrl-C, SIGTERM or --duration."""
+    session = open_session(list(listen), [], "router")
+    click.echo(f"router listening on {', '.join(listen)}", err=True)
+    end = _until(duration_s)
+    try:
+        while (remaining := end - time.monotonic()) > 0:
+            time.sleep(min(remaining, 0.2))
+    except KeyboardInterrupt:
+        pass
+    finally:
+        session.close()  # type: ignore[no-untyped-call]

@@ -1,5 +1,6 @@
-"""Where telemetry goes: Zenoh peer sessions on explicit endpoints, multicast scouting off
-(opening a session with scouting on took ~500 ms here, with it off ~1 ms)."""
+"""Where telemetry goes: Zenoh sessions on explicit endpoints (the nodes: peers; subscribers:
+peers, or clients of a router; `hil telemetry router`), multicast scouting off (opening a
+session with scouting on took ~500 ms here, with it off ~1 ms)."""
 
 import ipaddress
 import json
@@ -92,22 +93,33 @@ between tries: a subscriber started before a run then joined it seconds late (se
 last 0.9 s only)."""
 
 
-def zenoh_config(listen: list[str], connect: list[str]) -> zenoh.Config:
+SessionMode = Literal["peer", "client", "router"]
+"""peer: the nodes, and subscribers that connect to them directly (a peer reaches every
+endpoint it is given); client: an application behind a router (a client keeps one connection,
+so connected to the two nodes it would hear only one); router: `hil telemetry router`, which
+routes between the nodes and any number of clients."""
+
+
+def zenoh_config(listen: list[str], connect: list[str], mode: SessionMode = "peer") -> zenoh.Config:
     config = zenoh.Config()
-    config.insert_json5("mode", '"peer"')
+    config.insert_json5("mode", json.dumps(mode))
     config.insert_json5("scouting/multicast/enabled", "false")
     config.insert_json5("listen/endpoints", json.dumps(listen))
     config.insert_json5("connect/endpoints", json.dumps(connect))
     config.insert_json5("connect/retry", CONNECT_RETRY)
+    if mode == "client":  # a client started before its router waits for it (retrying)
+        config.insert_json5("connect/timeout_ms", "-1")
     return config
 
 
-def open_session(listen: list[str], connect: list[str]) -> zenoh.Session:
+def open_session(
+    listen: list[str], connect: list[str], mode: SessionMode = "peer"
+) -> zenoh.Session:
     try:
-        return zenoh.open(zenoh_config(listen, connect))
+        return zenoh.open(zenoh_config(listen, connect, mode))
     except zenoh.ZError as exc:
         raise HilError(
-            f"cannot open a Zenoh session (listen {listen}, connect {connect}): {exc} "
+            f"cannot open a Zenoh {mode} session (listen {listen}, connect {connect}): {exc} "
             "(is another program using these ports? leave telemetry.listen unset and every run "
             "picks free ones)"
         ) from exc

@@ -2,6 +2,9 @@
 key has this one publisher: events go out on `events/log/<role>`), a liveliness token
 announcing the node, and a queryable answering with the run's metadata.
 
+Each sample's encoding names its schema (`application/octet-stream;hil-telemetry/v1/<type>`)
+and its attachment holds the run id (UTF-8), as the info queryable does.
+
 `put()` never waits on a subscriber in real time (congestion control DROP, express); in
 lock-step it blocks instead (BLOCK), so that a recorder loses nothing. Publishers are warmed
 up before the loop: the first put after declaring is ~100x slower than the rest.
@@ -54,6 +57,9 @@ class TelemetryPublisher:
             key = message_type.key(config.prefix, robot, role)
             self._publishers[message_type.name] = self.session.declare_publisher(
                 key,
+                encoding=zenoh.Encoding.APPLICATION_OCTET_STREAM.with_schema(
+                    message_type.encoding_schema
+                ),
                 congestion_control=congestion,
                 priority=zenoh.Priority.REAL_TIME,
                 express=True,
@@ -63,8 +69,11 @@ class TelemetryPublisher:
         info = json.dumps({"role": role, "robot": robot, **metadata}, default=str)
         info_key = f"{base}/nodes/{role}/info"
         self._queryable = self.session.declare_queryable(
-            info_key, lambda query: query.reply(info_key, info)
+            info_key,
+            lambda query: query.reply(info_key, info, encoding=zenoh.Encoding.APPLICATION_JSON),
         )
+        self._attachment = str(metadata.get("run_id", "")).encode()
+        """Every sample's attachment: the run id, for subscribers that pick one run."""
         warmup = self.session.declare_publisher(f"{config.prefix}-warmup/{robot}/{role}")
         for _ in range(WARMUP_PUTS):
             warmup.put(b"")
@@ -84,7 +93,7 @@ class TelemetryPublisher:
         sequence = self._sequence[name]
         self._sequence[name] = sequence + 1
         payload = encode(self._types[name], sequence, time.time_ns(), sim_time_s, values)
-        self._publishers[name].put(payload)
+        self._publishers[name].put(payload, attachment=self._attachment)
         self.published += 1
 
     def close(self) -> None:

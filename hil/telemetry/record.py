@@ -1,14 +1,17 @@
 """Recording telemetry to MCAP, and reading it back.
 
-One channel per key, JSON messages with a JSON Schema per message type (`jsonschema`
-channels, which Foxglove decodes), log time = arrival, publish time = the publisher's clock,
-sequence = the telemetry sequence number. A chunk ends when 100 ms of wall time have passed
-since its first message (or at 256 KiB, whichever comes first) and is written out at once, so a
-recorder killed hard (SIGKILL) loses at most the last 100 ms: every complete chunk stays
-readable (`read_recording` tolerates the torn tail, `hil telemetry repair` rewrites the file
-with its index); Ctrl-C, SIGTERM or the run's end finishes the file with its index. The nodes'
-run info is written as metadata as soon as it is known (a cut file keeps it); the per-key
-accounts (gaps by sequence number) at the end.
+One channel per key, JSON messages with a JSON Schema per message type (`jsonschema` channels,
+which Foxglove decodes; NaN is written as null, which the schema allows), log time = the run's
+clock (`sim_time_s`: simulated time in lock-step), publish time = the publisher's wall clock
+(also `time_ns` in the payload), sequence = the telemetry sequence number. Each events key also
+gets a `foxglove.Log` channel (`<key>/foxglove.Log`, protobuf) for Foxglove's Log panel.
+
+A chunk ends when 100 ms of wall time have passed since its first message (or at 256 KiB,
+whichever comes first) and is written out at once, so a recorder killed hard (SIGKILL) loses at
+most the last 100 ms: every complete chunk stays readable (`read_recording` tolerates the torn
+tail, `hil telemetry repair` rewrites the file with its index); Ctrl-C, SIGTERM or the run's
+end finishes the file with its index. The nodes' run info is written as metadata as soon as it
+is known (a cut file keeps it); the per-key accounts (gaps by sequence number) at the end.
 """
 
 import json
@@ -19,6 +22,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import IO, Any
 
+import foxglove.messages as fm
 import numpy as np
 from mcap.exceptions import McapError
 from mcap.records import Channel, Message, Schema
@@ -26,7 +30,14 @@ from mcap.stream_reader import StreamReader
 from mcap.writer import CompressionType, Writer
 
 from hil.errors import HilError
-from hil.telemetry.schema import MESSAGE_TYPES, json_schema, to_json_values
+from hil.telemetry.foxglove_log import LOG_TOPIC_SUFFIX, event_log, run_time_ns
+from hil.telemetry.schema import (
+    EVENTS,
+    MESSAGE_TYPES,
+    Telemetry,
+    json_schema,
+    to_json_values,
+)
 from hil.telemetry.subscribe import Arrival, Subscription
 
 CHUNK_S = 0.1
@@ -55,6 +66,10 @@ class McapRecorder:
             )
             for type_id, t in MESSAGE_TYPES.items()
         }
+        log_schema = fm.Log.get_schema()
+        self._log_schema = self._writer.register_schema(
+            log_schema.name, log_schema.encoding, log_schema.data
+        )
         self._channels: dict[str, int] = {}
         self.messages = 0
         self.chunks = 0
@@ -67,21 +82,24 @@ class McapRecorder:
 
     def write(self, arrival: Arrival) -> None:
         message = arrival.message
-        channel = self._channels.get(arrival.key)
+        self._add(arrival.key, "json", self._schemas[message.type.type_id], message, _json(message))
+        if message.type is EVENTS:
+            log = event_log(message, arrival.key).encode()
+            self._add(arrival.key + LOG_TOPIC_SUFFIX, "protobuf", self._log_schema, message, log)
+        self.messages += 1
+
+    def _add(self, topic: str, encoding: str, schema: int, message: Telemetry, data: bytes) -> None:
+        channel = self._channels.get(topic)
         if channel is None:
-            channel = self._writer.register_channel(
-                arrival.key, "json", self._schemas[message.type.type_id]
-            )
-            self._channels[arrival.key] = channel
-        data = json.dumps(to_json_values(message)).encode()
+            channel = self._writer.register_channel(topic, encoding, schema)
+            self._channels[topic] = channel
         self._writer.add_message(
             channel,
-            log_time=arrival.arrival_ns,
+            log_time=run_time_ns(message),
             data=data,
             publish_time=message.time_ns,
             sequence=message.sequence,
         )
-        self.messages += 1
         if self._chunk_started is None:
             self._chunk_started = time.monotonic()
         self._chunk_bytes += len(data) + _MESSAGE_OVERHEAD_BYTES
@@ -125,6 +143,10 @@ class McapRecorder:
         self._file.close()
 
 
+def _json(message: Telemetry) -> bytes:
+    return json.dumps(to_json_values(message)).encode()
+
+
 def record(
     path: Path,
     subscription: Subscription,
@@ -158,7 +180,8 @@ def record(
 
 @dataclass
 class Recording:
-    """A read-back recording: per key, the JSON messages in log order; schemas by name."""
+    """A read-back recording: per key, the JSON messages in log order; schemas by name (the
+    `foxglove.Log` channels, protobuf, are left out)."""
 
     messages: dict[str, list[dict[str, Any]]] = field(default_factory=dict)
     schemas: dict[str, dict[str, Any]] = field(default_factory=dict)
@@ -180,12 +203,15 @@ def read_recording(path: Path) -> Recording:
             for record_ in StreamReader(stream, skip_magic=False).records:
                 if isinstance(record_, Schema):
                     schemas[record_.id] = record_
-                    recording.schemas[record_.name] = json.loads(record_.data)
+                    if record_.encoding == "jsonschema":
+                        recording.schemas[record_.name] = json.loads(record_.data)
                 elif isinstance(record_, Channel):
                     channels[record_.id] = record_
                 elif isinstance(record_, Message):
-                    topic = channels[record_.channel_id].topic
-                    recording.messages.setdefault(topic, []).append(json.loads(record_.data))
+                    channel = channels[record_.channel_id]
+                    if channel.message_encoding == "json":  # not the foxglove.Log copies
+                        messages = recording.messages.setdefault(channel.topic, [])
+                        messages.append(json.loads(record_.data))
                 elif type(record_).__name__ == "Metadata":
                     recording.metadata[record_.name] = dict(record_.metadata)  # type: ignore[attr-defined]
     except (McapError, EOFError, ValueError, struct.error) as exc:  # a torn tail

@@ -69,6 +69,12 @@ class MessageType:
     def name(self) -> str:
         return f"{self.subsystem}/{self.signal}"
 
+    @property
+    def encoding_schema(self) -> str:
+        """What a sample's Zenoh encoding names: `application/octet-stream;hil-telemetry/v1/
+        joints/command` (the wire format's version and this type)."""
+        return f"hil-telemetry/v{VERSION}/{self.name}"
+
     def key(self, prefix: str, robot: str, role: str) -> str:
         """The key the node `role` publishes this type on."""
         key = f"{prefix}/{robot}/{self.subsystem}/{self.signal}"
@@ -246,8 +252,9 @@ def decode(payload: bytes) -> Telemetry:
 
 
 def json_schema(message_type: MessageType) -> dict[str, Any]:
-    """The JSON Schema of a message as the recorder writes it (MCAP `jsonschema` channels)."""
-    number: dict[str, Any] = {"type": "number"}
+    """The JSON Schema of a message as the recorder writes it (MCAP `jsonschema` channels). A
+    float may be null: NaN and ±inf, which JSON cannot write (`to_json_values`)."""
+    number: dict[str, Any] = {"type": ["number", "null"]}
     kinds: dict[str, dict[str, Any]] = {
         "f8": number,
         "u1": {"type": "integer"},

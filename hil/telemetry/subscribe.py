@@ -15,7 +15,7 @@ from dataclasses import dataclass, field
 import zenoh
 
 from hil.histogram import Histogram
-from hil.telemetry.config import open_session
+from hil.telemetry.config import SessionMode, open_session
 from hil.telemetry.schema import Telemetry, TelemetryError, decode
 
 
@@ -47,12 +47,21 @@ class Arrival:
 
 class Subscription:
     def __init__(
-        self, connect: list[str], key: str = "hil/**", count_missed_start: bool = True
+        self,
+        connect: list[str],
+        key: str = "hil/**",
+        count_missed_start: bool = True,
+        mode: SessionMode = "peer",
+        run_id: str | None = None,
     ) -> None:
         """`count_missed_start`: messages before a key's first one seen count as lost (a
-        recording that should start with the run); off for a subscriber joining mid-run."""
+        recording that should start with the run); off for a subscriber joining mid-run.
+        `mode`: peer (connect to the nodes) or client (connect to a router). `run_id`: only
+        that run's samples (their attachment); the others are counted in `other_runs`."""
         self._count_missed_start = count_missed_start
-        self.session = open_session([], connect)
+        self._run_id = None if run_id is None else run_id.encode()
+        self.other_runs = 0
+        self.session = open_session([], connect, mode)
         self._queue: queue.SimpleQueue[tuple[int, zenoh.Sample]] = queue.SimpleQueue()
         put = self._queue.put
         self._subscriber = self.session.declare_subscriber(
@@ -102,6 +111,11 @@ class Subscription:
                 yield arrival
 
     def _account(self, now_ns: int, sample: zenoh.Sample) -> Arrival | None:
+        if self._run_id is not None and (
+            sample.attachment is None or sample.attachment.to_bytes() != self._run_id
+        ):
+            self.other_runs += 1
+            return None
         key = str(sample.key_expr)
         account = self.accounts.setdefault(key, KeyAccount())
         try:
