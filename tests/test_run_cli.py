@@ -5,6 +5,7 @@ from pathlib import Path
 import can
 from click.testing import CliRunner
 
+import configs
 from hil.cli import cli
 
 
@@ -121,3 +122,14 @@ def test_run_refuses_an_unknown_qp_setting_naming_it(tmp_path: Path) -> None:
     result = CliRunner().invoke(cli, ["run", str(experiment)])
     assert result.exit_code != 0
     assert "walk.qp.clf.epsilom" in str(result.exception) + result.output
+
+
+def test_run_takes_the_wiring_as_walk_does(tmp_path: Path) -> None:
+    """`--wiring` means the same in `hil run` as in `hil walk`: here all four motors on can0."""
+    log = tmp_path / "run.log"
+    wiring = configs.path("robots/rabbit/wiring_one_bus.yaml")
+    args = ["run", "--wiring", str(wiring), "--duration", "0.2", "--can-log", str(log)]
+    result = CliRunner().invoke(cli, args)
+    assert result.exit_code == 0, result.output
+    assert {f.channel for f in can.LogReader(str(log))} == {"can0"}
+    assert "running: 100%" in result.stderr

@@ -1,3 +1,4 @@
+import json
 from pathlib import Path
 
 import numpy as np
@@ -13,8 +14,26 @@ WIRING_PATH = configs.path("robots/rabbit/wiring.yaml")
 
 
 def test_walk_command_summarizes_and_plots(tmp_path: Path) -> None:
-    result = CliRunner().invoke(cli, ["walk", "--duration", "1.5", "--plot", str(tmp_path)])
+    summary = tmp_path / "walk.json"
+    args = [
+        "walk",
+        "--duration",
+        "1.5",
+        "--plot-dir",
+        str(tmp_path),
+        "--summary-json",
+        str(summary),
+    ]
+    result = CliRunner().invoke(cli, args)
     assert result.exit_code == 0, result.output
+    document = json.loads(summary.read_text())
+    assert document["outcome"] == "walked" and document["controller"] == "tsc"
+    assert document["mean_speed_m_s"] is None  # too short to average (the text says why)
+    assert document["distance_m"] > 0 and document["qp_fallback_ticks"] == 0
+    # stderr is no terminal here: a plain line per tenth instead of a bar
+    progress = [line for line in result.stderr.splitlines() if line.startswith("simulating")]
+    percents = [int(line.removeprefix("simulating: ").removesuffix("%")) for line in progress]
+    assert percents[-1] == 100 and percents == sorted(set(percents)), progress
     assert "result            walked" in result.output
     assert "controller        TSC-QP" in result.output
     assert "nan" not in result.output

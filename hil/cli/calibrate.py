@@ -82,7 +82,7 @@ from motor_models.spec import load_motor_spec
 @click.option(
     "--hardware",
     is_flag=True,
-    help="No emulation: a real driver and dynamometer on --bus/--channel.",
+    help="No emulation: a real driver and dynamometer on --bus/--bench-channel.",
 )
 @click.option(
     "--bus",
@@ -91,7 +91,13 @@ from motor_models.spec import load_motor_spec
     show_default=True,
     help="With --hardware: the bench's interface kind.",
 )
-@click.option("--channel", default="can0", show_default=True, help="With --hardware.")
+@click.option(
+    "--bench-channel",
+    "channel",
+    default="can0",
+    show_default=True,
+    help="With --hardware: the bench bus's interface channel.",
+)
 def calibrate_command(
     motor: str,
     output: Path,

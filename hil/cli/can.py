@@ -10,6 +10,7 @@ from cantools.database.errors import UnsupportedDatabaseFormatError
 
 from hil.bus.dbc import wiring_database
 from hil.bus.log_decode import DecodeCounts, decode_log, format_frame
+from hil.cli.options import wiring_option
 from hil.config.experiment import DEFAULT_WIRING
 from hil.config.wiring import load_wiring
 from hil.errors import HilError
@@ -74,20 +75,16 @@ def dbc(wiring_path: Path, output: Path, buses: tuple[str, ...], dyno: bool) -> 
     help="A DBC file to decode with (repeatable; an id in several: the last file's) "
     "[default: generated from --wiring].",
 )
-@click.option(
-    "--wiring",
-    "wiring_path",
-    default=DEFAULT_WIRING,
-    type=click.Path(exists=True, dir_okay=False, path_type=Path),
-    help="The robot's wiring, when no --dbc is given [default: rabbit's, "
-    "robots/rabbit/wiring.yaml in the installed configs package].",
-)
+@wiring_option("rabbit's (when no --dbc is given)")
 @click.option("--summary-only", is_flag=True, help="Print only the counts.")
-def decode(log: Path, dbc_files: tuple[Path, ...], wiring_path: Path, summary_only: bool) -> None:
+def decode(log: Path, dbc_files: tuple[Path, ...], wiring: Path | None, summary_only: bool) -> None:
     """Print the candump LOG (`hil run --can-log`) decoded, one frame a line; the counts
     (decoded, not in the DBC, undecodable, malformed lines) go to stderr. Exit 1 when a line
     is not a candump log line."""
-    database = _load_dbcs(dbc_files) if dbc_files else wiring_database(load_wiring(wiring_path))
+    if dbc_files:
+        database = _load_dbcs(dbc_files)
+    else:
+        database = wiring_database(load_wiring(wiring or DEFAULT_WIRING))
     counts = DecodeCounts()
     for frame in decode_log(log, database, counts):
         if not summary_only:

@@ -2,7 +2,6 @@
 (`hil rig`, or real motors on a socketcan bus). It imports neither MuJoCo nor the rig."""
 
 import json
-import sys
 import threading
 import time
 import uuid
@@ -13,6 +12,7 @@ import click
 
 from hil.bus.ports import BusConfig, open_ports
 from hil.cli.options import ExperimentOptions, experiment_options
+from hil.cli.progress import progress_bar
 from hil.cli.summary import format_table, summary_rows
 from hil.config.experiment import Experiment
 from hil.errors import ConfigError, HilError
@@ -126,7 +126,7 @@ def controller(
     ports = open_ports(bus_config, "controller", experiment.faults)
     n = n_ticks(experiment)
     started = time.perf_counter()
-    with click.progressbar(length=n, label="running", file=sys.stderr) as bar:
+    with progress_bar(n, "running") as bar:
         shown = [0]
 
         def beat(tick: int) -> None:

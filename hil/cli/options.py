@@ -21,6 +21,7 @@ class ExperimentOptions:
     """The shared options as given (None: not given)."""
 
     experiment_file: Path | None
+    wiring: Path | None
     bus: str | None
     channels: tuple[str, ...]
     udp_port: int | None
@@ -34,6 +35,7 @@ class ExperimentOptions:
         """The experiment with these options on top; `walk`, `rig`: that section's keys."""
         return load_with_options(
             self.experiment_file,
+            self.wiring,
             self.bus,
             self.channels,
             self.udp_port,
@@ -53,8 +55,8 @@ _SHARED = tuple(f.name for f in fields(ExperimentOptions))
 
 
 def experiment_options(command: F) -> F:
-    """EXPERIMENT_FILE, --bus, --channel, --udp-port, --mode, --duration, --startup-timeout,
-    handed to the command as its first argument, one `ExperimentOptions`."""
+    """EXPERIMENT_FILE, --wiring, --bus, --channel, --udp-port, --mode, --duration,
+    --startup-timeout, handed to the command as its first argument, one `ExperimentOptions`."""
 
     @functools.wraps(command)
     def with_options(**kwargs: Any) -> Any:
@@ -67,6 +69,7 @@ def experiment_options(command: F) -> F:
             required=False,
             type=click.Path(exists=True, dir_okay=False, path_type=Path),
         ),
+        wiring_option("the experiment's wiring, else rabbit's"),
         click.option(
             "--bus",
             type=click.Choice(["virtual", "udp_multicast", "socketcan"]),
@@ -106,8 +109,20 @@ def experiment_options(command: F) -> F:
     return wrapped  # type: ignore[no-any-return]
 
 
+def wiring_option(default: str) -> Callable[[F], F]:
+    """--wiring FILE, the same option in every command that loads a robot's wiring."""
+    return click.option(
+        "--wiring",
+        "wiring",
+        type=click.Path(exists=True, dir_okay=False, path_type=Path),
+        help=f"The robot's wiring file [default: {default}, robots/rabbit/wiring.yaml in the "
+        "installed configs package].",
+    )
+
+
 def load_with_options(
     experiment_file: Path | None,
+    wiring: Path | None,
     bus: str | None,
     channels: tuple[str, ...],
     udp_port: int | None,
@@ -138,6 +153,8 @@ def load_with_options(
             mapping[name] = channel
         bus_config = bus_config.model_copy(update={"channels": mapping})
     data = experiment.model_dump()
+    if wiring is not None:
+        data["wiring"] = wiring
     data["bus"] = bus_config.model_dump()
     if udp_port is not None:
         data["bus"]["udp_port"] = udp_port

@@ -1,7 +1,6 @@
 """`hil run`: the main job. The walker walks while its controller sees it only through CAN."""
 
 import os
-import sys
 from pathlib import Path
 
 import click
@@ -9,6 +8,7 @@ import click
 from hil.bus.ports import BusTiming
 from hil.bus.timing.faults import Faults
 from hil.cli.options import ExperimentOptions, experiment_options
+from hil.cli.progress import progress_bar
 from hil.cli.run_json import run_document
 from hil.cli.summary import comparison_rows, format_table, outcome, summary_rows
 from hil.config.experiment import Experiment
@@ -101,7 +101,7 @@ def run(
     if telemetry.enabled:
         endpoints = " ".join(f"--connect {e}" for e in telemetry.listen.values())
         click.echo(f"telemetry: hil telemetry echo {endpoints}", err=True)
-    with click.progressbar(length=100, label="running", file=sys.stderr) as bar:
+    with progress_bar(100, "running") as bar:
         shown = [0]
 
         def progress(tick: int, n_ticks: int) -> None:

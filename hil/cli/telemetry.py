@@ -175,12 +175,12 @@ def record_command(
 @telemetry.command()
 @click.argument("path", type=click.Path(exists=True, dir_okay=False, path_type=Path))
 @click.option(
-    "-o",
-    "--output",
+    "--plot-dir",
     "out_dir",
     type=click.Path(file_okay=False, path_type=Path),
     default=Path("out/telemetry"),
     show_default=True,
+    help="The folder the PNGs go into.",
 )
 def plot(path: Path, out_dir: Path) -> None:
     """The walking plots (outputs, torques) from a recording."""

@@ -1,15 +1,19 @@
 """`hil walk`: the direct loop (controller ↔ MuJoCo, no bus), the reference for HIL runs."""
 
-import sys
+import math
 from pathlib import Path
+from typing import Any
 
 import click
 import numpy as np
 
 import configs
 from controller.walk_run import WalkConfig, WalkLog
+from hil.cli.options import wiring_option
+from hil.cli.progress import progress_bar
 from hil.config.wiring import load_wiring
-from motor_models.config_io import validate
+from hil.rig.ready import write_json_atomically
+from motor_models.config_io import check_writable, validate
 
 DEFAULT_WIRING = configs.path("robots/rabbit/wiring.yaml")
 
@@ -46,24 +50,48 @@ def summary_lines(log: WalkLog) -> list[str]:
     return lines
 
 
+def walk_document(log: WalkLog) -> dict[str, Any]:
+    """The summary as one flat JSON document (null where a figure does not exist, never NaN)."""
+    ticks_us = log.controller_time_s[log.walking] * 1e6
+    document: dict[str, Any] = {
+        "controller": log.config.controller,
+        "outcome": "fell" if log.fall_reason else "walked",
+        "fall_time_s": _finite(log.fall_time_s) if log.fall_reason else None,
+        "fall_reason": log.fall_reason or None,
+        "distance_m": _finite(log.com_x_m[-1] - log.com_x_m[0]),
+        "mean_speed_m_s": _finite(log.mean_speed_m_s()),
+        "speed_command_m_s": log.config.speed_m_s,
+        "steps": len(log.events),
+        **{f"rms_{name}": _finite(value) for name, value in log.tracking_rms().items()},
+        "envelope_binding_fraction": _finite(log.envelope_binding_fraction()),
+        "qp_fallback_ticks": int((~log.qp_success).sum()),
+        "tick_p50_us": _finite(np.median(ticks_us)) if ticks_us.size else None,
+        "tick_p99_us": _finite(np.percentile(ticks_us, 99)) if ticks_us.size else None,
+    }
+    return document
+
+
+def _finite(value: Any) -> float | None:
+    return float(value) if value is not None and math.isfinite(value) else None
+
+
 @click.command("walk")
 @click.option("--controller", type=click.Choice(["clf", "tsc"]), default="tsc", show_default=True)
 @click.option("--speed", "speed_m_s", type=float, default=0.5, show_default=True, help="m/s")
 @click.option("--duration", "duration_s", type=float, default=10.0, show_default=True, help="s")
 @click.option("--push", "pushes", multiple=True, help="TIME_S:FORCE_N on the torso for 0.1 s.")
 @click.option(
-    "--plot",
+    "--plot-dir",
     "plot_dir",
     type=click.Path(file_okay=False, path_type=Path),
-    help="Write outputs/torques/phase-portrait/steps PNGs here.",
+    help="Write the outputs/torques/phase-portrait/steps PNGs into this folder.",
 )
+@wiring_option("rabbit's")
 @click.option(
-    "--wiring",
-    "wiring_path",
-    type=click.Path(exists=True, dir_okay=False, path_type=Path),
-    default=DEFAULT_WIRING,
-    help="The robot's wiring file [default: rabbit's, robots/rabbit/wiring.yaml in the "
-    "installed configs package].",
+    "--summary-json",
+    "summary_json",
+    type=click.Path(dir_okay=False, path_type=Path),
+    help="Also write the summary as one JSON document here (as hil run's).",
 )
 def walk(
     controller: str,
@@ -71,7 +99,8 @@ def walk(
     duration_s: float,
     pushes: tuple[str, ...],
     plot_dir: Path | None,
-    wiring_path: Path,
+    wiring: Path | None,
+    summary_json: Path | None,
 ) -> None:
     """Walk the five-link walker in simulation, controller reading MuJoCo directly."""
     options = {
@@ -81,8 +110,10 @@ def walk(
         "pushes": [_parse_push(p) for p in pushes],
     }
     config = validate(WalkConfig, options, "hil walk options")
-    wiring = load_wiring(wiring_path)
-    with click.progressbar(length=100, label="simulating", file=sys.stderr) as bar:
+    if summary_json is not None:
+        check_writable(summary_json, "--summary-json")
+    robot = load_wiring(wiring or DEFAULT_WIRING)
+    with progress_bar(100, "simulating") as bar:
         last = [0]
 
         def progress(fraction: float) -> None:
@@ -93,10 +124,13 @@ def walk(
         # the simulator, imported here only: a spawned node re-imports the CLI (its main module)
         from hil.rig.direct import run_direct
 
-        log = run_direct(wiring.description, wiring, config, progress=progress)
+        log = run_direct(robot.description, robot, config, progress=progress)
         bar.update(100 - last[0])
     for line in summary_lines(log):
         click.echo(line)
+    if summary_json is not None:
+        write_json_atomically(summary_json, walk_document(log))
+        click.echo(f"wrote {summary_json}")
     if plot_dir is not None:
         from hil.plots.walking import plot_walk
 
