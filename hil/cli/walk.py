@@ -12,7 +12,6 @@ from controller.walk_run import WalkConfig, WalkLog
 from hil.cli.options import wiring_option
 from hil.cli.progress import progress_bar
 from hil.config.wiring import load_wiring
-from hil.rig.ready import write_json_atomically
 from motor_models.config_io import check_writable, validate
 
 DEFAULT_WIRING = configs.path("robots/rabbit/wiring.yaml")
@@ -129,6 +128,8 @@ def walk(
     for line in summary_lines(log):
         click.echo(line)
     if summary_json is not None:
+        from hil.rig.ready import write_json_atomically
+
         write_json_atomically(summary_json, walk_document(log))
         click.echo(f"wrote {summary_json}")
     if plot_dir is not None:
