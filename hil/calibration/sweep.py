@@ -29,7 +29,6 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from hil.bus.ports import BusPort
-from hil.calibration.dyno import DYNO_STATUS_ID, decode_status, set_speed_frame
 from hil.calibration.fit import MIN_LINE_POINTS
 from hil.calibration.limits import LINE_RANGE, motoring_limits, on_voltage_line, plateau_peak
 from hil.calibration.sample import Sample
@@ -37,6 +36,7 @@ from hil.config.wiring import WiredJoint
 from hil.errors import HilError
 from hil.robot.motor_client import MitClient, MotorState
 from motor_models.frames import CanFrame
+from motor_models.protocols.dyno import STATUS_ID, decode_status, set_speed_frame
 from motor_models.spec import MitProtocol, MotorSpec
 
 REPLY_TIMEOUT_S = 0.2
@@ -256,7 +256,7 @@ class BenchClient:
             message = self.port.recv(REPLY_TIMEOUT_S)
             if message is None:
                 raise CalibrationAborted("the dynamometer stopped answering")
-            if message.arbitration_id == DYNO_STATUS_ID:
+            if message.arbitration_id == STATUS_ID:
                 return decode_status(message)
 
 
