@@ -46,7 +46,17 @@ def finished(
     """Two cells (one per controller), run with two workers, their CAN logs kept."""
     folder = tmp_path_factory.mktemp("sweep")
     spec = write_sweep(folder, "{walk.controller: [clf, tsc], walk.speed_m_s: [0.3]}")
-    done = sweep(str(spec), "-o", str(folder / "out"), "--workers", "2", "--keep", "can-log")
+    done = sweep(
+        str(spec),
+        "-o",
+        str(folder / "out"),
+        "--workers",
+        "2",
+        "--keep",
+        "can-log",
+        "--summary-json",
+        str(folder / "summary.json"),
+    )
     assert done.returncode == 0, done.stderr
     return folder / "out", done
 
@@ -73,6 +83,9 @@ def test_every_cell_is_a_row_with_its_inputs_and_figures(
     assert "[2/2] cell" in done.stderr and "left ~0:00" in done.stderr
     assert "2 of 2 cells (2 run now, 0 finished before)" in done.stdout
     assert (out / "results.parquet").is_file()
+    summary = json.loads((out.parent / "summary.json").read_text())
+    assert summary["cells"] == summary["finished"] == summary["ran_now"] == 2
+    assert summary["outcomes"] == {"walked": 2} and not summary["interrupted"]
 
 
 def test_a_cell_equals_hil_run_of_its_experiment_file_bit_for_bit(

@@ -4,15 +4,18 @@ in its own process, locally or on Ray; `hil sweep plot DIR` draws a heat map of 
 
 import json
 import os
+from collections import Counter
 from pathlib import Path
 
 import click
 
+from hil.files import write_json_atomically
 from hil.sweep.cell_process import ARTEFACTS, EXPERIMENT, CellRun
 from hil.sweep.engines import Engine, LocalEngine, RayEngine
-from hil.sweep.results import format_rows, read_results
-from hil.sweep.runner import read_index, run_sweep
+from hil.sweep.results import CSV, PARQUET, format_rows, read_results
+from hil.sweep.runner import SweepOutcome, read_index, run_sweep
 from hil.sweep.spec import Cell, Sweep, load_sweep
+from motor_models.config_io import check_writable
 from motor_models.errors import ConfigError
 
 DEFAULT_TIMEOUT_S = 900.0
@@ -99,6 +102,11 @@ def _clock(seconds: float) -> str:
     metavar="can-log,mcap",
     help="Per-cell artefacts kept in DIR/cells/<id>/ (the mcap needs telemetry on).",
 )
+@click.option(
+    "--summary-json",
+    type=click.Path(dir_okay=False, path_type=Path),
+    help="Also write the sweep's outcome as JSON: cells, outcomes counted, the results files.",
+)
 def run_command(
     sweep_file: Path,
     output: Path | None,
@@ -106,12 +114,15 @@ def run_command(
     ray_address: str | None,
     timeout_s: float,
     keep: tuple[str, ...],
+    summary_json: Path | None,
 ) -> None:
     """Run every cell of SWEEP_FILE not finished in DIR yet; write DIR/results.csv and .parquet
     after each. Exits 1 if a cell is an error row, 130 on Ctrl-C (the results file holds the
     finished cells; run again to go on)."""
     the_sweep = load_sweep(sweep_file)
     _check_keep(the_sweep, keep)
+    if summary_json is not None:
+        check_writable(summary_json, "--summary-json")
     folder = output or Path("sweeps") / sweep_file.stem
     engine: Engine = (
         LocalEngine(workers, keep, timeout_s)
@@ -127,11 +138,26 @@ def run_command(
         f"wrote {folder / 'results.csv'} and results.parquet: {len(outcome.rows)} of "
         f"{len(the_sweep.cells)} cells ({outcome.ran} run now, {skipped} finished before)"
     )
+    if summary_json is not None:
+        write_json_atomically(summary_json, _summary(the_sweep, folder, outcome))
+        click.echo(f"wrote {summary_json}")
     if outcome.interrupted:
         click.echo("interrupted: run the same command again to finish", err=True)
         raise SystemExit(130)
     if any(row["outcome"] == "error" for row in outcome.rows):
         raise SystemExit(1)
+
+
+def _summary(the_sweep: Sweep, folder: Path, outcome: SweepOutcome) -> dict[str, object]:
+    return {
+        "sweep_file": str(the_sweep.path),
+        "cells": len(the_sweep.cells),
+        "finished": len(outcome.rows),
+        "ran_now": outcome.ran,
+        "interrupted": outcome.interrupted,
+        "outcomes": dict(Counter(str(row["outcome"]) for row in outcome.rows)),
+        "results": [str(folder / CSV), str(folder / PARQUET)],
+    }
 
 
 def _check_keep(the_sweep: Sweep, keep: tuple[str, ...]) -> None:
