@@ -8,12 +8,12 @@ from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
+from sweep_processes import cell_processes, long_cell, parent_of, wait_for
 
 from hil.sweep.cell_process import CellRun
 from hil.sweep.engines import LocalEngine, RayEngine
 from hil.sweep.runner import run_sweep
 from hil.sweep.spec import Cell, load_sweep
-from tests.sweep_processes import cell_processes, long_cell, parent_of, wait_for
 
 ray = pytest.importorskip("ray")
 

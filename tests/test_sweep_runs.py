@@ -11,9 +11,8 @@ import subprocess
 from pathlib import Path
 
 import pytest
-
-from tests.processes import HIL, finish, start
-from tests.sweep_processes import cell_processes, long_cell, wait_for
+from processes import HIL, finish, start
+from sweep_processes import cell_processes, long_cell, wait_for
 
 SHORT_S, LONG_S = 0.6, 61.5
 """A cell that walks briefly, and one that runs long enough to be killed or interrupted."""
