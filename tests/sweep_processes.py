@@ -1,5 +1,6 @@
-"""Finding a sweep's cell processes (each `python -m hil.sweep.child`, in a session of its own,
-working in its cell's folder), so that a test can kill one or check that none is left."""
+"""A small sweep file for the sweep tests, and a sweep's cell processes (each `python -m
+hil.sweep.child`, in a session of its own, working in its cell's folder), so that a test can
+kill one or check that none is left."""
 
 import os
 import time
@@ -9,6 +10,17 @@ from pathlib import Path
 import yaml
 
 POLL_S = 0.05
+SHORT_S = 0.6
+"""A cell that walks briefly (a test's long cell runs a minute, long enough to kill)."""
+
+
+def write_sweep(folder: Path, axes: str) -> Path:
+    """folder/sweep.yaml: SHORT_S runs, telemetry off, these axes (YAML flow mapping)."""
+    path = folder / "sweep.yaml"
+    path.write_text(
+        f"base: {{walk: {{duration_s: {SHORT_S}}}, telemetry: {{enabled: false}}}}\naxes: {axes}\n"
+    )
+    return path
 
 
 def cell_processes(under: str = "") -> dict[int, Path]:

@@ -8,7 +8,7 @@ from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
-from sweep_processes import cell_processes, long_cell, parent_of, wait_for
+from sweep_processes import SHORT_S, cell_processes, long_cell, parent_of, wait_for, write_sweep
 
 from hil.sweep.cell_process import CellRun
 from hil.sweep.engines import LocalEngine, RayEngine
@@ -17,7 +17,7 @@ from hil.sweep.spec import Cell, load_sweep
 
 ray = pytest.importorskip("ray")
 
-SHORT_S, LONG_S = 0.6, 62.5
+LONG_S = 62.5
 RAY_FOLDERS = "/tmp/hil-sweep-"
 """Where a Ray task runs its cell (`run_cell_in_temporary_folder`)."""
 TIMEOUT_S = 600.0
@@ -30,14 +30,6 @@ def local_ray() -> Iterator[None]:
     ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
     yield
     ray.shutdown()
-
-
-def write_sweep(folder: Path, axes: str) -> Path:
-    path = folder / "sweep.yaml"
-    path.write_text(
-        f"base: {{walk: {{duration_s: {SHORT_S}}}, telemetry: {{enabled: false}}}}\naxes: {axes}\n"
-    )
-    return path
 
 
 def test_ray_tasks_give_the_local_pools_results(tmp_path: Path) -> None:

@@ -12,20 +12,12 @@ from pathlib import Path
 
 import pytest
 from processes import HIL, finish, start
-from sweep_processes import cell_processes, long_cell, wait_for
+from sweep_processes import SHORT_S, cell_processes, long_cell, wait_for, write_sweep
 
-SHORT_S, LONG_S = 0.6, 61.5
-"""A cell that walks briefly, and one that runs long enough to be killed or interrupted."""
+LONG_S = 61.5
+"""A cell that runs long enough to be killed or interrupted."""
 RUN_SPECIFIC = ("run_id", "wall_s")
 """What differs between two runs of one experiment (the rest must not)."""
-
-
-def write_sweep(folder: Path, axes: str) -> Path:
-    path = folder / "sweep.yaml"
-    path.write_text(
-        f"base: {{walk: {{duration_s: {SHORT_S}}}, telemetry: {{enabled: false}}}}\naxes: {axes}\n"
-    )
-    return path
 
 
 def sweep(*args: str, timeout_s: float = 600.0) -> subprocess.CompletedProcess[str]:

@@ -5,25 +5,8 @@ for `hil sweep` (one row of its results per run). Standard JSON: a figure that d
 import math
 from typing import Any
 
-from hil.cli.summary import distance_m, hil_mean_speed_m_s, outcome
+from hil.cli.summary import distance_m, hil_mean_speed_m_s, outcome, outcome_kind
 from hil.runtime.result import HilResult
-
-OUTCOMES = ("walked", "fell", "stopped", "failed", "interrupted")
-
-
-def outcome_kind(result: HilResult) -> tuple[str, float | None]:
-    """(one of OUTCOMES, when it happened in simulated seconds or None); same order of
-    precedence as `outcome`."""
-    rig, controller = result.rig, result.controller
-    if result.interrupted:
-        return "interrupted", None
-    if controller is not None and controller.failure is not None:
-        return "stopped", controller.failure_s
-    if rig is not None and rig.fall_reason:
-        return "fell", rig.fall_time_s
-    if result.errors:
-        return "failed", None
-    return "walked", None
 
 
 def _finite(value: float | None) -> float | None:

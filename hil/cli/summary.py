@@ -47,16 +47,36 @@ def _commanded(walk: WalkConfig) -> str:
     return f"{walk.speed_m_s:g}{steps}"
 
 
-def outcome(result: HilResult) -> str:
+OUTCOMES = ("walked", "fell", "stopped", "failed", "interrupted")
+
+
+def outcome_kind(result: HilResult) -> tuple[str, float | None]:
+    """(one of OUTCOMES, when it happened in simulated seconds or None), in this precedence:
+    Ctrl-C, a joint the controller failed, a fall, a node's error."""
     rig, controller = result.rig, result.controller
     if result.interrupted:
-        return "INTERRUPTED (Ctrl-C)"
+        return "interrupted", None
     if controller is not None and controller.failure is not None:
-        assert controller.failure_s is not None
-        return f"STOPPED at {controller.failure_s:.3f} s: {controller.failure}; stop commands sent"
+        return "stopped", controller.failure_s
     if rig is not None and rig.fall_reason:
-        return f"FELL at {rig.fall_time_s:.2f} s: {rig.fall_reason}"
+        return "fell", rig.fall_time_s
     if result.errors:
+        return "failed", None
+    return "walked", None
+
+
+def outcome(result: HilResult) -> str:
+    """`outcome_kind` as the summary prints it, with its cause."""
+    kind, at_s = outcome_kind(result)
+    if kind == "interrupted":
+        return "INTERRUPTED (Ctrl-C)"
+    if kind == "stopped":
+        assert result.controller is not None and at_s is not None
+        return f"STOPPED at {at_s:.3f} s: {result.controller.failure}; stop commands sent"
+    if kind == "fell":
+        assert result.rig is not None
+        return f"FELL at {at_s:.2f} s: {result.rig.fall_reason}"
+    if kind == "failed":
         return "FAILED: " + "; ".join(f"{k}: {v.message}" for k, v in result.errors.items())
     return "walked"
 

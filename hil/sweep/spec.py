@@ -27,7 +27,13 @@ import numpy as np
 from pydantic import BaseModel, Field, ValidationError
 
 from hil.config.experiment import Experiment
-from motor_models.config_io import STRICT, format_validation_error, load_model, read_yaml
+from motor_models.config_io import (
+    STRICT,
+    format_validation_error,
+    load_model,
+    read_yaml,
+    validate,
+)
 from motor_models.errors import ConfigError
 
 Assignments = dict[str, Any]
@@ -156,8 +162,8 @@ def _base(spec: SweepFile, path: Path) -> dict[str, Any]:
     """The base's keys, with its wiring path absolute (relative to the file that names it)."""
     if isinstance(spec.base, Path):
         base_path = spec.base if spec.base.is_absolute() else path.parent / spec.base
-        load_model(Experiment, base_path)  # the base alone is a valid experiment
         data = read_yaml(base_path) or {}
+        validate(Experiment, data, str(base_path))  # the base alone is a valid experiment
         origin = base_path.parent
     else:
         data, origin = copy.deepcopy(spec.base), path.parent
