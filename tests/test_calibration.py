@@ -3,6 +3,9 @@ is recovered; a walk with the calibration file in the wiring respects it at ever
 sweep aborts cleanly, leaving the motor at zero torque and no file."""
 
 import json
+import os
+import tempfile
+import threading
 from dataclasses import replace
 from pathlib import Path
 
@@ -12,10 +15,12 @@ from frame_log import TOLERANCE_NM, command_excess_nm
 from rabbit_wiring import wiring_with_motor_file
 
 from controller.walk_run import WalkConfig
+from hil.bus.ports import BusConfig, open_ports
 from hil.calibration.bench_settings import BenchSettings
-from hil.calibration.dyno import BenchFaults, spread_unit
+from hil.calibration.dyno import BenchFaults, DynoBench, spread_unit
 from hil.calibration.emulated import emulated_bench
 from hil.calibration.fit import fit_envelope
+from hil.calibration.hardware import hardware_bench
 from hil.calibration.limits import CURRENT_LIMIT, THERMAL, VOLTAGE_LINE_BOUND, FitError
 from hil.calibration.procedure import Outputs, calibrate
 from hil.calibration.sample import Sample
@@ -24,6 +29,7 @@ from hil.calibration.sweep import (
     CalibrationAborted,
     default_plan,
     run_sweep,
+    with_torque_range,
 )
 from hil.cli import cli
 from hil.config.experiment import Experiment
@@ -82,10 +88,46 @@ def test_a_hidden_envelope_is_recovered_on_the_realistic_bench(seed: int, tmp_pa
     assert {CURRENT_LIMIT, VOLTAGE_LINE_BOUND} <= set(fit.bound_by)
 
 
+def test_a_bench_that_answers_by_itself_is_calibrated_through_the_hardware_path() -> None:
+    """`hil calibrate --hardware`'s client (no pump: it waits for replies on the bus) against a
+    bench answering from its own thread on a python-can virtual bus, as a real one would."""
+    unit = spread_unit(DATASHEET, 5)
+    config = BusConfig().resolved(("bench",), f"hw{os.getpid()}")
+    bench_port = open_ports(config, "bench")["bench"]
+    bench = DynoBench(with_torque_range(unit, RANGE_NM), 3, bench_port, IDEAL)
+    stop = threading.Event()
+
+    def answer() -> None:
+        while not stop.is_set():
+            message = bench_port.recv(0.05)
+            if message is not None:
+                bench.handle(message)
+
+    thread = threading.Thread(target=answer, daemon=True)
+    thread.start()
+    spec = with_torque_range(DATASHEET, RANGE_NM)
+    try:
+        with (
+            hardware_bench(spec, 3, "virtual", config.channels["bench"]) as client,
+            tempfile.TemporaryDirectory() as folder,
+        ):
+            plan = default_plan(client.spec, SHORT_SPEEDS)
+            report = calibrate(DATASHEET, client, plan, "hw", Outputs(Path(folder) / "c.yaml"))
+    finally:
+        stop.set()
+        thread.join(timeout=5.0)
+        bench_port.close()
+    assert not bench.driver.active  # the sweep ended with exit motor mode, as on hardware
+    true, fitted = unit.envelope.positive, report.fit.envelope.positive
+    assert fitted.peak_torque_nm == pytest.approx(true.peak_torque_nm, rel=0.02)
+
+
 def test_the_fit_separates_friction_and_the_transducer_zero_from_the_envelope() -> None:
     """Noiseless readings made from the model by hand (the lowest layer: samples, no bench)
-    give back its every parameter."""
+    give back its every parameter; a tare's winding delivers the zero command as the 12-bit
+    frame carries it (−range/4095), not zero."""
     zero, coulomb, viscous = 0.4, 1.2, 0.3
+    sent_zero_nm = -150.0 / 4095
     peak, knee, no_load = 80.0, 4.0, 10.0
 
     def reading(speed: float, em: float) -> float:
@@ -99,7 +141,8 @@ def test_the_fit_separates_friction_and_the_transducer_zero_from_the_envelope() 
     for sign in (1.0, -1.0):
         for speed in [0.5 * k for k in range(1, 20)]:
             omega = sign * speed
-            tares.append(Sample(omega, 0.0, reading(omega, 0.0), 0.0, False, 30.0, 4))
+            tare = reading(omega, sent_zero_nm)
+            tares.append(Sample(omega, sent_zero_nm, tare, sent_zero_nm, False, 30.0, 4))
             em = sign * max(limit(speed), 0.0)
             samples.append(Sample(omega, sign * 150.0, reading(omega, em), em, True, 30.0, 4))
             samples.append(

@@ -121,13 +121,18 @@ class DynoBench:
         return float(self.thermal.temperature_c[0]) if self.thermal is not None else 25.0
 
     def serve(self) -> None:
+        """Answer every frame that has arrived (the tool's client calls this after each send)."""
         while (message := self.port.recv(0.0)) is not None:
-            if message.arbitration_id == dyno_frames.SET_SPEED_ID and len(message.data) == 4:
-                self.speed_set_rad_s = dyno_frames.decode_set_speed(message)
-                reading_nm = self.transducer.read_nm(self.shaft_torque_nm)
-                self.port.send(dyno_frames.status_frame(self.speed_rad_s, reading_nm))
-            elif self.driver.addressed_to_me(message.arbitration_id):
-                self._motor_frame(message)
+            self.handle(message)
+
+    def handle(self, message: FrameLike) -> None:
+        """One frame from the bus: a dyno setpoint (answered with its status) or a motor frame."""
+        if message.arbitration_id == dyno_frames.SET_SPEED_ID and len(message.data) == 4:
+            self.speed_set_rad_s = dyno_frames.decode_set_speed(message)
+            reading_nm = self.transducer.read_nm(self.shaft_torque_nm)
+            self.port.send(dyno_frames.status_frame(self.speed_rad_s, reading_nm))
+        elif self.driver.addressed_to_me(message.arbitration_id):
+            self._motor_frame(message)
 
     def _motor_frame(self, frame: FrameLike) -> None:
         self.commands += 1

@@ -1,6 +1,6 @@
 """A calibration against the emulated bench, in one process: the bench and the tool on one
-in-process bus (the tool sends, then lets the bench answer). For tests and the benchmark; the
-CLI does the same with its own options."""
+in-process bus (the tool sends, then lets the bench answer): what `hil calibrate` runs unless
+told `--hardware`, and what the tests and the benchmark run."""
 
 from collections.abc import Iterator
 from contextlib import contextmanager
@@ -20,6 +20,7 @@ def emulated_bench(
     name: str,
     torque_range_nm: float | None = None,
     faults: BenchFaults | None = None,
+    can_id: int = 1,
 ) -> Iterator[tuple[DynoBench, BenchClient]]:
     """The bench (driving `unit`, the true spec) and the tool's client (knowing `datasheet`),
     both with the driver's MIT range set to `torque_range_nm` (default: the calibration
@@ -31,9 +32,9 @@ def emulated_bench(
     tool_port = open_ports(config, "tool")["bench"]
     try:
         true_spec = with_torque_range(unit, torque_range_nm)
-        bench = DynoBench(true_spec, 1, bench_port, settings, faults or BenchFaults())
+        bench = DynoBench(true_spec, can_id, bench_port, settings, faults or BenchFaults())
         client_spec = with_torque_range(datasheet, torque_range_nm)
-        yield bench, BenchClient(client_spec, 1, tool_port, bench.serve)
+        yield bench, BenchClient(client_spec, can_id, tool_port, bench.serve)
     finally:
         bench_port.close()
         tool_port.close()

@@ -3,7 +3,8 @@
 Model of a transducer reading r at speed ω (sgn s), winding torque τ_em from the driver:
 
     r = z − f(ω) + τ_em,      f(ω) = sgn(ω) (τ_c + b |ω|)        (z: the transducer's zero)
-    τ_em = 0                                  at zero command (a tare sample)
+    τ_em = τ_sent                             at zero command (a tare sample: the command as the
+                                              frame carries it, −range/4095 in 12-bit MIT)
     τ_em = s · min(τ_peak, τ_peak (ω_0 − |ω|)/(ω_0 − ω_k))⁺    saturated, motoring
     τ_em = −s · τ_brake                       saturated, braking (current limit only)
 
@@ -91,7 +92,7 @@ def start_guess(
     if len(speed) < 3 or not (speed > 0).any() or not (speed < 0).any():
         raise FitError("the friction is not seen: too few zero-torque samples", "the friction")
     design = np.column_stack([np.ones_like(speed), -np.sign(speed), -speed])
-    reading = np.array([s.shaft_nm for s in tares])
+    reading = np.array([s.shaft_nm - s.commanded_nm for s in tares])
     zero_friction = np.linalg.lstsq(design, reading, rcond=None)[0]
     zero, coulomb, viscous = (float(v) for v in zero_friction)
     return zero_friction, [
@@ -163,6 +164,7 @@ class _Model:
     def __init__(self, tares: Sequence[Sample], directions: Sequence[_Direction]) -> None:
         self.directions = directions
         self.tare_speed = np.array([s.speed_rad_s for s in tares])
+        self.tare_sent_nm = np.array([s.commanded_nm for s in tares])
         parts = [np.array([s.shaft_nm for s in tares])]
         for d in directions:
             parts += [d.reading, d.braking_reading]
@@ -175,7 +177,7 @@ class _Model:
 
     def predicted(self, x: np.ndarray) -> np.ndarray:
         zero, coulomb, viscous = x[:3]
-        parts = [zero - _friction_nm(self.tare_speed, coulomb, viscous)]
+        parts = [zero - _friction_nm(self.tare_speed, coulomb, viscous) + self.tare_sent_nm]
         at = 3
         for d in self.directions:
             peak, knee, no_load = x[at : at + 3]

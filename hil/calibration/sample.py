@@ -8,6 +8,8 @@ class Sample:
     speed_rad_s: float
     """Mean of the dyno's measured speed over the hold."""
     commanded_nm: float
+    """The torque the command frames carry: the request as the protocol quantizes it (12-bit
+    MIT: a zero request is sent as −range/4095, which a tare's winding really delivers)."""
     shaft_nm: float
     """Mean of the torque transducer's readings over the hold (what the fit uses)."""
     reply_nm: float

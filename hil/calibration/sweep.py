@@ -353,12 +353,13 @@ def _sample(client: BenchClient, torque_nm: float, readings: int) -> Sample:
         speeds.append(speed)
         shafts.append(shaft)
     reply_nm = float(np.mean([r.torque_nm for r in replies]))
-    saturated = abs(reply_nm) < abs(torque_nm) - 2 * client.codec.torque.step
+    sent_nm = client.codec.torque.decode(client.codec.torque.encode(torque_nm))
+    saturated = abs(reply_nm) < abs(sent_nm) - 2 * client.codec.torque.step
     temperature = max(r.temperature_c or 25.0 for r in replies)
     client.command(0.0)
     return Sample(
         float(np.mean(speeds)),
-        torque_nm,
+        sent_nm,
         float(np.mean(shafts)),
         reply_nm,
         saturated,

@@ -1,6 +1,7 @@
 """`hil calibrate MOTOR`: identify one motor's torque-speed envelope over CAN and write a
 calibration file the wiring can point a joint at."""
 
+import contextlib
 import json
 import math
 import sys
@@ -8,13 +9,13 @@ from pathlib import Path
 
 import click
 
-from hil.bus.ports import BusConfig, open_ports
 from hil.calibration.bench_settings import BenchSettings, load_bench_settings
-from hil.calibration.dyno import DynoBench, spread_unit
+from hil.calibration.dyno import spread_unit
+from hil.calibration.emulated import emulated_bench
+from hil.calibration.hardware import hardware_bench
 from hil.calibration.procedure import Outputs, calibrate
 from hil.calibration.sweep import (
     UNIT_SPREAD,
-    BenchClient,
     calibration_torque_range,
     default_plan,
     plan_length,
@@ -162,23 +163,16 @@ def calibrate_command(
         + (" (configure the driver to it)" if hardware else ""),
         err=True,
     )
-    if hardware:
-        config = BusConfig(kind=bus, channels={"bench": channel}).resolved(("bench",), "calibrate")
-    else:
-        config = BusConfig().resolved(("bench",), "calibrate")
-    ports = open_ports(config, "tool")
-    bench_port = None
-    try:
-        pump = _noop
-        if unit is not None and settings is not None:
-            bench_port = open_ports(config, "bench")["bench"]
-            bench = DynoBench(
-                with_torque_range(unit, torque_range_nm), can_id, bench_port, settings
+    with contextlib.ExitStack() as stack:
+        if unit is None or settings is None:
+            client = stack.enter_context(hardware_bench(client_spec, can_id, bus, channel))
+        else:
+            emulated = emulated_bench(
+                datasheet, unit, settings, "calibrate", torque_range_nm, can_id=can_id
             )
-            pump = bench.serve
+            _, client = stack.enter_context(emulated)
             kind = "ideal" if bench_ideal else "realistic"
             click.echo(f"emulated {kind} bench: {unit.name} with a hidden envelope", err=True)
-        client = BenchClient(client_spec, can_id, ports["bench"], pump)
         with click.progressbar(length=plan_length(plan), label="sweeping", file=sys.stderr) as bar:
             shown = [0]
 
@@ -188,9 +182,6 @@ def calibrate_command(
 
             record = None if settings is None else settings.as_record()
             report = calibrate(datasheet, client, plan, serial, outputs, record, progress)
-    finally:
-        for port in [*ports.values(), *([bench_port] if bench_port else [])]:
-            port.close()
     if as_json:
         click.echo(json.dumps(summary(report), indent=2))
         return
@@ -229,7 +220,3 @@ def _check_numbers(
             problems.append(f"{option}: {value} is not a finite number > 0")
     if problems:
         raise ConfigError("\n".join(problems))
-
-
-def _noop() -> None:
-    """Real hardware answers by itself."""
