@@ -1,5 +1,6 @@
-"""The emulated bench's imperfections, each a setting with a published default (docs/calibration.md
-cites them). Fractions are of the unit's own figures, so that one default fits every motor:
+"""The emulated bench's imperfections, each a setting; docs/calibration.md cites the published
+bench or datasheet each default comes from, and says which were chosen where none was found.
+Fractions are of the unit's own figures, so that one default fits every motor:
 
 - torque transducer: reading = clip(τ_shaft + offset + N(0, σ²), ±range), σ and offset given
   as fractions of the full scale (range); the range defaults to the driver's calibration

@@ -13,11 +13,12 @@ per direction of rotation (τ_peak, ω_k, ω_0, τ_brake), z, τ_c and b shared.
 median and a line through the motoring limits between 3% and 97% of it (this is where a sweep
 that cannot see a limit is refused). Then all at once by `scipy.optimize.least_squares`; the
 intervals are Student-t on its covariance s² (JᵀJ)⁻¹ (s² the residual variance): cheap and
-deterministic, unlike a bootstrap. They assume independent residuals; cogging and speed
-ripple make neighbouring samples' errors alike, so the benchmark's coverage (docs) falls a
-little short of the stated confidence. Samples taken above the derating start (thermal
-derating) are not fitted. The continuous torque is thermal, not measured: it is kept from the
-datasheet.
+deterministic, unlike a bootstrap (a cluster-robust covariance, clustered by speed, covered no
+better on 40 of the benchmark's units, CyberGear and AK70-10). They assume independent
+residuals: the benchmark's coverage is 96% over all parameters, 91-100% by family, where
+cogging and speed ripple make neighbouring samples' errors alike (docs/calibration.md).
+Samples taken above the derating start (thermal derating) are not fitted. The continuous torque
+is thermal, not measured: it is kept from the datasheet.
 """
 
 from collections.abc import Sequence
