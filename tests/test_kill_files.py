@@ -28,7 +28,7 @@ from hil.bus.can_log import FLUSH_S, CanLog
 from hil.cli import cli
 from hil.telemetry.record import CHUNK_S, McapRecorder, read_recording
 from hil.telemetry.repair import repair_recording
-from hil.telemetry.schema import EVENTS, Telemetry
+from hil.telemetry.schema import EVENTS, MESSAGE_TYPES, Telemetry
 from hil.telemetry.subscribe import Arrival
 
 HIL = [sys.executable, "-c", "from hil.cli import main; main()"]
@@ -103,7 +103,8 @@ def test_repair_keeps_every_complete_chunk_of_a_cut_recording(cut: int, tmp_path
     assert metadata["run_info"]["controller"] == json.dumps({"run_id": "hil-test"})
     assert metadata["repair"]["dropped_tail_bytes"] == str(repaired.dropped_bytes)
     schemas = {s.name for s in summary.schemas.values()}
-    assert "events/log" in schemas and len(schemas) == 8  # every schema, used or not
+    # every telemetry schema, used or not, and foxglove.Log, registered with the first event
+    assert schemas == {t.name for t in MESSAGE_TYPES.values()} | {"foxglove.Log"}
     assert repair_recording(path).complete  # a second repair changes nothing
 
 

@@ -2,20 +2,25 @@
 lock-step run and the MCAP file reads back with the mcap library, schemas included; killing a
 subscriber mid-run changes nothing in the run; a recorder killed hard leaves a readable file;
 undecodable payloads are counted and reported once per key; a subscriber started before the
-node listens joins at once."""
+node listens joins at once; the live view serves the robot's frames and shapes to a Foxglove
+WebSocket client."""
 
 import json
 import signal
 import socket
+import struct
 import subprocess
 import sys
 import threading
 import time
 from pathlib import Path
 
+import foxglove.messages as fm
 import numpy as np
+from foxglove_messages import parsed
 from mcap.reader import make_reader
 from processes import Reader, await_line
+from websockets.sync.client import connect
 
 from controller.walk_run import WalkConfig
 from hil.bus.ports import BusConfig, BusTiming
@@ -215,7 +220,60 @@ def test_undecodable_payloads_are_counted_and_reported_once_per_key() -> None:
         publisher.close()  # type: ignore[no-untyped-call]
 
 
+class FoxgloveClient:
+    """A Foxglove WebSocket client (protocol foxglove.sdk.v1) in a thread: it subscribes
+    to `topics` as the server advertises them and keeps each one's first message (payload)."""
+
+    def __init__(self, port: str, topics: tuple[str, ...], timeout_s: float) -> None:
+        self.topics, self.timeout_s = topics, timeout_s
+        self.schemas: dict[str, str] = {}
+        """Every advertised topic's schema name."""
+        self.first: dict[str, bytes] = {}
+        deadline = time.monotonic() + timeout_s
+        while True:  # the server starts just after the subscription ("subscribed to")
+            try:
+                self._socket = connect(
+                    f"ws://127.0.0.1:{port}",
+                    subprotocols=["foxglove.sdk.v1"],  # type: ignore[list-item]
+                    max_size=None,
+                    proxy=None,
+                )
+                break
+            except ConnectionRefusedError:
+                assert time.monotonic() < deadline, f"no Foxglove server on port {port}"
+                time.sleep(0.1)
+        self.thread = threading.Thread(target=self._receive, daemon=True)
+        self.thread.start()
+
+    def _receive(self) -> None:
+        subscribed: dict[int, str] = {}
+        deadline = time.monotonic() + self.timeout_s
+        with self._socket as socket_:
+            while set(self.first) < set(self.topics) and time.monotonic() < deadline:
+                frame = socket_.recv(timeout=deadline - time.monotonic())
+                if isinstance(frame, str):
+                    message = json.loads(frame)
+                    for channel in (
+                        message.get("channels", []) if message["op"] == "advertise" else []
+                    ):
+                        self.schemas[channel["topic"]] = channel["schemaName"]
+                        if channel["topic"] in self.topics:
+                            subscription = len(subscribed)
+                            subscribed[subscription] = channel["topic"]
+                            request = {"id": subscription, "channelId": channel["id"]}
+                            socket_.send(
+                                json.dumps({"op": "subscribe", "subscriptions": [request]})
+                            )
+                else:  # message data: opcode 1, subscription id u32, log time u64, payload
+                    opcode, subscription, _ = struct.unpack_from("<BIQ", frame)
+                    if opcode == 1:
+                        self.first.setdefault(subscribed[subscription], frame[13:])
+
+
 def test_echo_stats_and_live_view_follow_a_run() -> None:
+    """...and a Foxglove client of the live view, connected before the run, is served the
+    robot: the truth's FrameTransforms as the run goes, and its SceneUpdate although that was
+    first logged before the client subscribed (the view sends it again every second)."""
     experiment = _experiment(2.0, wait_for_subscribers_s=60.0)  # until a subscriber joined
     port = str(_free_port())
     followers = {
@@ -225,9 +283,12 @@ def test_echo_stats_and_live_view_follow_a_run() -> None:
     }
     for follower in followers.values():  # each has started and declared its subscription
         await_line(follower, "subscribed to ", timeout_s=120.0)
+    truth = "hil/rabbit/ground_truth/configuration/foxglove."
+    client = FoxgloveClient(port, (f"{truth}FrameTransforms", f"{truth}SceneUpdate"), 300.0)
     # their output is read while the run goes on: a full pipe would stall a follower
     readers = {name: Reader(p) for name, p in followers.items()}
     assert HilSession(experiment).run().ok
+    client.thread.join(300.0)
     for follower in followers.values():  # the run is over: Ctrl-C, and each prints its end
         follower.send_signal(signal.SIGINT)
     out = {name: reader.text(timeout_s=60) for name, reader in readers.items()}
@@ -236,7 +297,16 @@ def test_echo_stats_and_live_view_follow_a_run() -> None:
     assert all("/joints/" not in line for line in out["echo"].splitlines())
     stats_rows = {line.split()[0]: line.split() for line in out["stats"].splitlines()[1:]}
     assert int(stats_rows["hil/rabbit/joints/command"][1]) > 1000
-    assert "forwarded" in out["live"] and " on 8 channels" in out["live"]  # events: 2 keys
+    assert "forwarded" in out["live"] and " on 10 channels" in out["live"]  # events: 2 keys
+    assert client.schemas[f"{truth}FrameTransforms"] == "foxglove.FrameTransforms"
+    assert client.schemas["hil/rabbit/ground_truth/configuration"] == "ground_truth/configuration"
+    transforms = parsed(fm.FrameTransforms, client.first[f"{truth}FrameTransforms"])
+    assert [t.child_frame_id for t in transforms.transforms][:2] == [
+        "truth/torso",
+        "truth/left_femur",
+    ]
+    scene = parsed(fm.SceneUpdate, client.first[f"{truth}SceneUpdate"])
+    assert {e.frame_id for e in scene.entities} >= {"truth/torso", "truth/right_tibia"}
 
 
 def test_a_subscriber_started_before_the_node_listens_joins_at_once() -> None:

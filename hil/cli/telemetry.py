@@ -197,8 +197,9 @@ def plot(path: Path, out_dir: Path) -> None:
 @click.argument("path", type=click.Path(exists=True, dir_okay=False, path_type=Path))
 def check(path: Path) -> None:
     """Open a recording as an outside tool does (the mcap package's seeking reader) and decode
-    every message: JSON against its channel's JSON Schema, protobuf (foxglove.Log) with its
-    schema's message type. One line a channel; exit 1 when a message does not decode."""
+    every message: JSON against its channel's JSON Schema, protobuf (the Foxglove channels:
+    Log, FrameTransforms, SceneUpdate) with its schema's message type. One line a channel;
+    exit 1 when a message does not decode."""
     from hil.telemetry.check import check_recording
 
     checks = check_recording(path)
@@ -275,45 +276,33 @@ def live(
     port: int,
 ) -> None:
     """A live view: a Foxglove WebSocket server (foxglove-sdk) forwarding every key as a JSON
-    channel, and the events also as foxglove.Log (Log panel), at the run's clock; open
-    Foxglove, "Open connection", ws://localhost:PORT."""
+    channel, the events also as foxglove.Log (Log panel) and the robot's frames and shapes
+    (3D panel: truth and estimate), at the run's clock; open Foxglove, "Open connection",
+    ws://localhost:PORT."""
     import foxglove
-    from foxglove.channels import LogChannel
 
-    from hil.telemetry.foxglove_log import LOG_TOPIC_SUFFIX, event_log, run_time_ns
-    from hil.telemetry.schema import EVENTS, json_schema
+    from hil.telemetry.foxglove_live import LiveView
 
     subscription = Subscription(list(connect), key, mode=_session_mode(mode), run_id=run_id)
-
     _subscribed(key, connect)
     server = foxglove.start_server(name="qp-hil", port=port)
     click.echo(f"Foxglove WebSocket server on ws://127.0.0.1:{server.port}", err=True)
-    channels: dict[str, foxglove.Channel] = {}
-    log_channels: dict[str, LogChannel] = {}
-    forwarded = 0
+    view = LiveView()
     end = _until(duration_s)
     try:
         while time.monotonic() < end:
             arrival = subscription.receive(0.1)
             if arrival is None:
+                view.resend_scenes()
                 continue
-            message, log_time = arrival.message, run_time_ns(arrival.message)
-            channel = channels.get(arrival.key)
-            if channel is None:
-                schema = json_schema(message.type)
-                channel = foxglove.Channel(arrival.key, schema=schema, message_encoding="json")
-                channels[arrival.key] = channel
-            channel.log(to_json_values(message), log_time=log_time)
-            if message.type is EVENTS:
-                topic = arrival.key + LOG_TOPIC_SUFFIX
-                log_channel = log_channels.setdefault(topic, LogChannel(topic))
-                log_channel.log(event_log(message, arrival.key), log_time=log_time)
-            forwarded += 1
+            if view.needs_run_info:
+                view.use_run_info(subscription.run_info())
+            view.forward(arrival)
     except KeyboardInterrupt:
         pass
     finally:
         server.stop()
-        click.echo(f"forwarded {forwarded} messages on {len(channels)} channels")
+        click.echo(f"forwarded {view.forwarded} messages on {len(view.channels)} channels")
         _report_problems(subscription)
         subscription.close()
 

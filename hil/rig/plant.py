@@ -265,6 +265,11 @@ class Plant:
         com: FloatArray = self.data.subtree_com[0]
         return com
 
+    @property
+    def configuration_q(self) -> FloatArray:
+        """The configuration in the controller's (Pinocchio) coordinates (ground truth)."""
+        return self.state_map.to_pinocchio_q(self.data.qpos)
+
     def ground_truth(self) -> GroundTruth:
         q, v = self.state_map.to_pinocchio(self.data.qpos, self.data.qvel)
         return GroundTruth(

@@ -91,19 +91,35 @@ class StateMap:
         return [j for j in range(mj_model.njnt) if mj_model.jnt_bodyid[j] == body]
 
     def to_pinocchio(self, qpos: FloatArray, qvel: FloatArray) -> tuple[FloatArray, FloatArray]:
-        q = np.empty(self.nq)
+        q = self.to_pinocchio_q(qpos)
         v = np.empty(self.nv)
-        q[self._pin_q] = qpos[self._mj_q]
         v[self._pin_v] = qvel[self._mj_v]
+        for b in self._free:
+            rotation = _quat_to_rotation(qpos[b.mj_q + 3 : b.mj_q + 7])
+            v[b.pin_v : b.pin_v + 3] = rotation.T @ qvel[b.mj_v : b.mj_v + 3]
+            v[b.pin_v + 3 : b.pin_v + 6] = qvel[b.mj_v + 3 : b.mj_v + 6]
+        return q, v
+
+    def to_pinocchio_q(self, qpos: FloatArray) -> FloatArray:
+        q = np.empty(self.nq)
+        q[self._pin_q] = qpos[self._mj_q]
         for b in self._free:
             wxyz = qpos[b.mj_q + 3 : b.mj_q + 7]
             q[b.pin_q : b.pin_q + 3] = qpos[b.mj_q : b.mj_q + 3]
             q[b.pin_q + 3 : b.pin_q + 6] = wxyz[1:]
             q[b.pin_q + 6] = wxyz[0]
-            rotation = _quat_to_rotation(wxyz)
-            v[b.pin_v : b.pin_v + 3] = rotation.T @ qvel[b.mj_v : b.mj_v + 3]
-            v[b.pin_v + 3 : b.pin_v + 6] = qvel[b.mj_v + 3 : b.mj_v + 6]
-        return q, v
+        return q
+
+    def to_mujoco_qpos(self, q: FloatArray) -> FloatArray:
+        """The inverse of `to_pinocchio_q`: a configuration the controller's side gives (its
+        estimate, telemetry) placed in MuJoCo's coordinates, for MuJoCo's kinematics."""
+        qpos = np.empty(self.nq)
+        qpos[self._mj_q] = q[self._pin_q]
+        for b in self._free:
+            qpos[b.mj_q : b.mj_q + 3] = q[b.pin_q : b.pin_q + 3]
+            qpos[b.mj_q + 3] = q[b.pin_q + 6]
+            qpos[b.mj_q + 4 : b.mj_q + 7] = q[b.pin_q + 3 : b.pin_q + 6]
+        return qpos
 
     def velocity_map(self, qpos: FloatArray) -> FloatArray:
         """V(q) with v_mj = V v_pin, (nv, nv)."""

@@ -84,6 +84,8 @@ class ControllerTick:
 
     walk: WalkTick
     joint_position_rad: FloatArray
+    q: FloatArray
+    """The estimated configuration (leg odometry), the robot model's coordinates."""
     estimate_s: float
     """Link health, leg odometry and the model terms."""
     plan_s: float
@@ -273,7 +275,7 @@ class ControllerNode:
         done = time.perf_counter()
         positions = np.array([s.position_rad for s in states if s is not None])
         plan_s = done - estimated - walk.qp_time_s
-        self.last = ControllerTick(walk, positions, estimated - started, plan_s)
+        self.last = ControllerTick(walk, positions, q, estimated - started, plan_s)
         self.timing.add(self.last)
         reported = [
             s.torque_nm if s is not None and fresh else float("nan")

@@ -1,7 +1,8 @@
 """A recording checked the way an outside tool reads it (`hil telemetry check`): opened with
 the `mcap` package's seeking reader (summary and index), every message decoded by its channel's
-encoding: JSON validated against the channel's JSON Schema (`jsonschema`), protobuf parsed with
-the message type of the schema's FileDescriptorSet (`protobuf`, as Foxglove does).
+encoding: JSON validated against the channel's JSON Schema (`jsonschema`), protobuf (the Foxglove
+channels: Log, FrameTransforms, SceneUpdate) parsed with the message type of the schema's
+FileDescriptorSet (`protobuf`, as Foxglove does).
 """
 
 import json

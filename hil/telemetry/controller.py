@@ -1,10 +1,11 @@
-"""The controller node's telemetry: measurements, commands, QP, gait, buses (10 Hz), events."""
+"""The controller node's telemetry: measurements, commands, QP, gait, estimate, buses (10 Hz),
+events."""
 
 from hil.bus.ports import BusPort
 from hil.robot.node import ControllerNode, ControllerTick
 from hil.telemetry.nodes import NodeTelemetry
 from hil.telemetry.publisher import TelemetryPublisher
-from hil.telemetry.schema import BUSES, CONTROLLER, EVENTS, GAIT, JOINTS
+from hil.telemetry.schema import BUSES, CONTROLLER, ESTIMATE, EVENTS, GAIT, JOINTS
 
 BUS_STATS_EVERY = 100
 """Ticks between bus statistics (10 Hz at 1 kHz)."""
@@ -79,6 +80,7 @@ class ControllerTelemetry(NodeTelemetry):
                 "speed_command_m_s": walk.speed_command_m_s,
             },
         )
+        publish(ESTIMATE.name, time_s, {"q": tick.q})
 
     def _events(self, time_s: float, fallback: bool) -> None:
         planner, publish = self.node.brain.walker.planner, self.publisher.publish

@@ -26,12 +26,16 @@ def run_time_ns(message: Telemetry) -> int:
     return max(0, round(message.sim_time_s * 1e9))
 
 
+def foxglove_time(time_ns: int) -> fm.Timestamp:
+    """A time in ns (the run's clock) as a Foxglove timestamp."""
+    return fm.Timestamp(sec=time_ns // 1_000_000_000, nsec=time_ns % 1_000_000_000)
+
+
 def event_log(message: Telemetry, key: str) -> fm.Log:
     """An events message as a `foxglove.Log`; `key` is its telemetry key (the role is last)."""
-    time_ns = run_time_ns(message)
     kind, detail = str(message.values["kind"]), str(message.values["detail"])
     return fm.Log(
-        timestamp=fm.Timestamp(sec=time_ns // 1_000_000_000, nsec=time_ns % 1_000_000_000),
+        timestamp=foxglove_time(run_time_ns(message)),
         level=_LEVELS.get(kind, fm.LogLevel.Info),
         message=f"{kind}: {detail}" if detail else kind,
         name=key.rsplit("/", 1)[-1],

@@ -108,7 +108,8 @@ def node_publisher(
     run_id: str,
 ) -> TelemetryPublisher | None:
     """A node's publisher for an experiment (None with telemetry off); its metadata (run id,
-    mode, joints, buses, contact points, the experiment) is what the info queryable answers."""
+    mode, joints, buses, contact points, the robot description, the experiment) is what the
+    info queryable answers."""
     config = experiment.telemetry
     if not config.enabled:
         return None
@@ -118,6 +119,7 @@ def node_publisher(
         "joints": list(wiring.description.actuated_joints),
         "buses": list(wiring.buses),
         "contact_points": list(wiring.description.contact_points),
+        "description": wiring.description.model_dump(mode="json"),
         "experiment": experiment.model_dump(mode="json"),
     }
     robot = config.robot or wiring.description.name

@@ -3,8 +3,10 @@
 One channel per key, JSON messages with a JSON Schema per message type (`jsonschema` channels,
 which Foxglove decodes; NaN is written as null, which the schema allows), log time = the run's
 clock (`sim_time_s`: simulated time in lock-step), publish time = the publisher's wall clock
-(also `time_ns` in the payload), sequence = the telemetry sequence number. Each events key also
-gets a `foxglove.Log` channel (`<key>/foxglove.Log`, protobuf) for Foxglove's Log panel.
+(also `time_ns` in the payload), sequence = the telemetry sequence number. Beside them, the
+Foxglove channels (`foxglove_channels`, protobuf, foxglove-sdk's schemas): each event as a
+`foxglove.Log`, and the robot's frames and shapes for the 3D panel; the robot's model file (and
+its scene) attached, as the nodes' info names them.
 
 A chunk ends when 100 ms of wall time have passed since its first message (or at 256 KiB,
 whichever comes first) and is written out at once, so a recorder killed hard (SIGKILL) loses at
@@ -15,6 +17,7 @@ is known (a cut file keeps it); the per-key accounts (gaps by sequence number) a
 """
 
 import json
+import logging
 import struct
 import time
 from collections.abc import Callable
@@ -22,7 +25,6 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import IO, Any
 
-import foxglove.messages as fm
 import numpy as np
 from mcap.exceptions import McapError
 from mcap.records import Channel, Message, Schema
@@ -30,15 +32,12 @@ from mcap.stream_reader import StreamReader
 from mcap.writer import CompressionType, Writer
 
 from hil.errors import HilError
-from hil.telemetry.foxglove_log import LOG_TOPIC_SUFFIX, event_log, run_time_ns
-from hil.telemetry.schema import (
-    EVENTS,
-    MESSAGE_TYPES,
-    Telemetry,
-    json_schema,
-    to_json_values,
-)
+from hil.telemetry.foxglove_channels import FoxgloveChannels, FoxgloveMessage
+from hil.telemetry.foxglove_log import run_time_ns
+from hil.telemetry.schema import MESSAGE_TYPES, Telemetry, json_schema, to_json_values
 from hil.telemetry.subscribe import Arrival, Subscription
+
+logger = logging.getLogger(__name__)
 
 CHUNK_S = 0.1
 """A chunk ends this long (wall time) after its first message: what a hard kill can lose."""
@@ -66,10 +65,8 @@ class McapRecorder:
             )
             for type_id, t in MESSAGE_TYPES.items()
         }
-        log_schema = fm.Log.get_schema()
-        self._log_schema = self._writer.register_schema(
-            log_schema.name, log_schema.encoding, log_schema.data
-        )
+        self._foxglove_schemas: dict[type, int] = {}
+        self.foxglove = FoxgloveChannels()
         self._channels: dict[str, int] = {}
         self.messages = 0
         self.chunks = 0
@@ -83,10 +80,18 @@ class McapRecorder:
     def write(self, arrival: Arrival) -> None:
         message = arrival.message
         self._add(arrival.key, "json", self._schemas[message.type.type_id], message, _json(message))
-        if message.type is EVENTS:
-            log = event_log(message, arrival.key).encode()
-            self._add(arrival.key + LOG_TOPIC_SUFFIX, "protobuf", self._log_schema, message, log)
+        for topic, derived in self.foxglove.messages(arrival.key, message):
+            self._add(topic, "protobuf", self._foxglove_schema(derived), message, derived.encode())
         self.messages += 1
+
+    def _foxglove_schema(self, message: FoxgloveMessage) -> int:
+        """The schema id of a Foxglove message type, registered at its first message."""
+        schema_id = self._foxglove_schemas.get(type(message))
+        if schema_id is None:
+            schema = message.get_schema()
+            schema_id = self._writer.register_schema(schema.name, schema.encoding, schema.data)
+            self._foxglove_schemas[type(message)] = schema_id
+        return schema_id
 
     def _add(self, topic: str, encoding: str, schema: int, message: Telemetry, data: bytes) -> None:
         channel = self._channels.get(topic)
@@ -107,11 +112,34 @@ class McapRecorder:
             self._end_chunk()
 
     def write_run_info(self, run_info: dict[str, str]) -> None:
-        """The nodes' info, as metadata `run_info`, at once (so that a cut file keeps it)."""
+        """The nodes' info, as metadata `run_info`, at once (so that a cut file keeps it); the
+        robot it describes gives the 3D channels, and its files are attached."""
         self.run_info = run_info
         if run_info and not self._run_info_written:
             self._writer.add_metadata("run_info", run_info)
             self._run_info_written = True
+            self.foxglove.use_run_info(run_info)
+            description = self.foxglove.description
+            if description is not None:
+                for model_file in (description.model, description.scene):
+                    if model_file is not None:
+                        self._attach(model_file)
+
+    def _attach(self, path: Path) -> None:
+        """A file as an MCAP attachment (its name, as XML), e.g. the robot's MJCF or URDF;
+        log time: when it was attached (wall clock)."""
+        try:
+            data, modified_ns = path.read_bytes(), path.stat().st_mtime_ns
+        except OSError as exc:  # the 3D channels have compiled it: a race, not worth a run
+            logger.warning("cannot attach the robot's model %s: %s", path, exc)
+            return
+        self._writer.add_attachment(
+            create_time=modified_ns,
+            log_time=time.time_ns(),
+            name=path.name,
+            media_type="application/xml",
+            data=data,
+        )
 
     def _end_chunk(self) -> None:
         """Compress the open chunk, write it and its message index, flush the file."""
@@ -162,9 +190,9 @@ def record(
             if arrival is None:
                 recorder.flush()  # the open chunk ends on time even when nothing arrives
                 continue
-            recorder.write(arrival)
-            if not recorder.run_info:
+            if not recorder.run_info:  # before the first message: its 3D channels need it
                 recorder.write_run_info(subscription.run_info())
+            recorder.write(arrival)
             for more in subscription.drain():
                 recorder.write(more)
             recorder.flush()
@@ -181,7 +209,7 @@ def record(
 @dataclass
 class Recording:
     """A read-back recording: per key, the JSON messages in log order; schemas by name (the
-    `foxglove.Log` channels, protobuf, are left out)."""
+    Foxglove channels, protobuf, are left out)."""
 
     messages: dict[str, list[dict[str, Any]]] = field(default_factory=dict)
     schemas: dict[str, dict[str, Any]] = field(default_factory=dict)
@@ -209,7 +237,7 @@ def read_recording(path: Path) -> Recording:
                     channels[record_.id] = record_
                 elif isinstance(record_, Message):
                     channel = channels[record_.channel_id]
-                    if channel.message_encoding == "json":  # not the foxglove.Log copies
+                    if channel.message_encoding == "json":  # not the Foxglove channels
                         messages = recording.messages.setdefault(channel.topic, [])
                         messages.append(json.loads(record_.data))
                 elif type(record_).__name__ == "Metadata":

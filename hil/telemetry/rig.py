@@ -1,4 +1,5 @@
-"""The rig's telemetry: its drivers, the simulator's ground truth, its events."""
+"""The rig's telemetry: its drivers, the simulator's ground truth (and configuration), its
+events."""
 
 import mujoco
 import numpy as np
@@ -8,7 +9,7 @@ from hil.bus.ports import BusPort
 from hil.rig.emulator import Rig
 from hil.telemetry.nodes import NodeTelemetry
 from hil.telemetry.publisher import TelemetryPublisher
-from hil.telemetry.schema import DRIVERS, EVENTS, GROUND_TRUTH
+from hil.telemetry.schema import DRIVERS, EVENTS, GROUND_TRUTH, TRUE_CONFIGURATION
 
 
 class RigTelemetry(NodeTelemetry):
@@ -50,6 +51,7 @@ class RigTelemetry(NodeTelemetry):
                 "foot_contact": measured.foot_contact.astype(np.uint8),
             },
         )
+        publish(TRUE_CONFIGURATION.name, rig.time_s, {"q": rig.plant.configuration_q})
         self._events(time_s)
 
     def _events(self, time_s: float) -> None:

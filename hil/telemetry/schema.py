@@ -172,8 +172,34 @@ EVENTS = MessageType(
     "rig and controller: discrete events, as they happen (one key per node)",
     per_node=True,
 )
+_Q_DOC = "the base, then the joints, in the robot model's (Pinocchio's) coordinates"
+TRUE_CONFIGURATION = MessageType(
+    8,
+    "ground_truth",
+    "configuration",
+    (F("q", "f8[]", "m, rad", f"the plant's configuration: {_Q_DOC}"),),
+    "rig: the simulator's configuration, for evaluation only (the 3D view's truth frames)",
+)
+ESTIMATE = MessageType(
+    9,
+    "estimate",
+    "configuration",
+    (F("q", "f8[]", "m, rad", f"the estimated configuration (leg odometry): {_Q_DOC}"),),
+    "controller: its state estimate (the 3D view's estimate frames)",
+)
 MESSAGE_TYPES = {
-    t.type_id: t for t in (JOINTS, CONTROLLER, GAIT, DRIVERS, GROUND_TRUTH, BUSES, EVENTS)
+    t.type_id: t
+    for t in (
+        JOINTS,
+        CONTROLLER,
+        GAIT,
+        DRIVERS,
+        GROUND_TRUTH,
+        BUSES,
+        EVENTS,
+        TRUE_CONFIGURATION,
+        ESTIMATE,
+    )
 }
 
 
