@@ -1,4 +1,5 @@
-"""The `hil` command. Library errors (HilError) become a one-line message and exit code 1."""
+"""The `hil` command. Library errors (HilError) become a one-line message and exit code 1;
+`-v`/`-q` set the diagnostics' level (`hil.logs`) for it and the processes it starts."""
 
 from collections.abc import Sequence
 
@@ -14,13 +15,27 @@ from hil.cli.sweep import sweep
 from hil.cli.telemetry import telemetry
 from hil.cli.vcan import vcan
 from hil.cli.walk import walk
+from hil.logs import configure_logging, level_of
 from motor_models.errors import HilError
 
 
 @click.group(context_settings={"help_option_names": ["-h", "--help"]})
 @click.version_option(package_name="qp-hil")
-def cli() -> None:
+@click.option(
+    "-v",
+    "--verbose",
+    count=True,
+    help="More diagnostics on stderr: -v what the run does (INFO), -vv DEBUG [default: "
+    "warnings and errors, with progress and status lines; HIL_LOG_LEVEL if set].",
+)
+@click.option(
+    "-q", "--quiet", is_flag=True, help="Errors only: no progress or status lines either."
+)
+def cli(verbose: int, quiet: bool) -> None:
     """Hardware-in-the-loop stack for QP-controlled legged robots."""
+    if verbose and quiet:
+        raise click.UsageError("-v and -q: give one")
+    configure_logging(level_of(-1 if quiet else verbose) if verbose or quiet else None)
 
 
 cli.add_command(run)

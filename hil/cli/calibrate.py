@@ -2,8 +2,8 @@
 calibration file the wiring can point a joint at."""
 
 import json
+import logging
 import math
-import sys
 from pathlib import Path
 
 import click
@@ -22,10 +22,13 @@ from hil.calibration.sweep import (
 )
 from hil.calibration.text_report import report_text, summary
 from hil.cli.motors import resolve_motor
+from hil.cli.progress import progress_bar, status
 from motor_models.catalog import default_catalog
 from motor_models.errors import ConfigError
 from motor_models.frames import STANDARD_ID_MAX
 from motor_models.spec import MotorSpec, load_motor_spec
+
+logger = logging.getLogger(__name__)
 
 
 @click.command("calibrate")
@@ -157,10 +160,9 @@ def calibrate_command(
         unit = load_motor_spec(bench_motor) if bench_motor else spread_unit(datasheet, spread_seed)
         settings = _bench_settings(bench_settings_path, bench_ideal, spread_seed)
         settings.check_reads(_largest_unit_limit_nm(datasheet), torque_range_nm)
-    click.echo(
+    status(
         f"driver MIT torque range for calibration: ±{torque_range_nm:g} N·m"
-        + (" (configure the driver to it)" if hardware else ""),
-        err=True,
+        + (" (configure the driver to it)" if hardware else "")
     )
     if hardware:
         config = BusConfig(kind=bus, channels={"bench": channel}).resolved(("bench",), "calibrate")
@@ -177,9 +179,9 @@ def calibrate_command(
             )
             pump = bench.serve
             kind = "ideal" if bench_ideal else "realistic"
-            click.echo(f"emulated {kind} bench: {unit.name} with a hidden envelope", err=True)
+            logger.info("emulated %s bench: %s with a hidden envelope", kind, unit.name)
         client = BenchClient(client_spec, can_id, ports["bench"], pump)
-        with click.progressbar(length=plan_length(plan), label="sweeping", file=sys.stderr) as bar:
+        with progress_bar(plan_length(plan), "sweeping") as bar:
             shown = [0]
 
             def progress(done: int, total: int) -> None:

@@ -12,7 +12,7 @@ import click
 
 from hil.bus.ports import BusConfig, open_ports
 from hil.cli.options import ExperimentOptions, experiment_options
-from hil.cli.progress import progress_bar
+from hil.cli.progress import progress_bar, status
 from hil.cli.summary import format_table, summary_rows
 from hil.config.experiment import Experiment
 from hil.errors import ConfigError, HilError
@@ -119,10 +119,10 @@ def controller(
     wiring = experiment.load_wiring()
     run_id = f"hil-{uuid.uuid4().hex[:8]}"
     bus_config = experiment.bus.resolved(wiring.buses, run_id)
-    click.echo(f"run: {run_id}, bus: {bus_config.kind}, mode: {experiment.mode}", err=True)
+    status(f"run: {run_id}, bus: {bus_config.kind}, mode: {experiment.mode}")
     if experiment.telemetry.enabled:
         endpoint = experiment.telemetry.listen["controller"]
-        click.echo(f"telemetry: hil telemetry echo --connect {endpoint}", err=True)
+        status(f"telemetry: hil telemetry echo --connect {endpoint}")
     ports = open_ports(bus_config, "controller", experiment.faults)
     n = n_ticks(experiment)
     started = time.perf_counter()

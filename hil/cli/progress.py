@@ -1,5 +1,6 @@
-"""Progress on stderr: click's bar on a terminal; elsewhere (a pipe, a log file, CI) a plain
-line at every tenth, since a bar redrawn with carriage returns shows only its label there."""
+"""Progress and status on stderr: click's bar on a terminal; elsewhere (a pipe, a log file, CI)
+a plain line at every tenth, since a bar redrawn with carriage returns shows only its label
+there. `hil -q` leaves out both (`hil.logs.quiet`)."""
 
 import sys
 from collections.abc import Iterator
@@ -7,6 +8,8 @@ from contextlib import contextmanager
 from typing import Protocol
 
 import click
+
+from hil.logs import quiet
 
 PLAIN_STEPS = 10
 """Lines a plain progress writes: `label: 10%`, ... `label: 100%`."""
@@ -29,11 +32,25 @@ class _PlainProgress:
             click.echo(f"{self.label}: {tenth * 100 // PLAIN_STEPS}%", err=True)
 
 
+class _NoProgress:
+    def update(self, n_steps: int) -> None:
+        pass
+
+
 @contextmanager
 def progress_bar(length: int, label: str) -> Iterator[Progress]:
     """`length` steps of `label`, advanced with `update(n_steps)`."""
-    if sys.stderr.isatty():
+    if quiet():
+        yield _NoProgress()
+    elif sys.stderr.isatty():
         with click.progressbar(length=length, label=label, file=sys.stderr) as bar:
             yield bar
     else:
         yield _PlainProgress(length, label)
+
+
+def status(text: str) -> None:
+    """A line on stderr saying what a command is doing (a run's id, the endpoints to connect
+    to, a subscription declared): for the person or script watching; not with `hil -q`."""
+    if not quiet():
+        click.echo(text, err=True)

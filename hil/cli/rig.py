@@ -11,6 +11,7 @@ import click
 
 from hil.bus.ports import open_ports
 from hil.cli.options import ExperimentOptions, experiment_options
+from hil.cli.progress import status
 from hil.cli.summary import bus_row, distance_m, format_table, rig_rows, tail_rows
 from hil.errors import ConfigError
 from hil.files import temporary_name, write_json_atomically
@@ -113,22 +114,21 @@ def rig(
     run_id = f"hil-{uuid.uuid4().hex[:8]}"
     bus_config = experiment.bus.resolved(wiring.buses, run_id)
     description = ready_description(experiment, bus_config, wiring, run_id)
-    click.echo(f"run: {run_id}, mode: {experiment.mode}", err=True)
+    status(f"run: {run_id}, mode: {experiment.mode}")
     for name, arguments in description["buses"].items():
-        click.echo(f"bus {name}: {json.dumps(arguments)}", err=True)
+        status(f"bus {name}: {json.dumps(arguments)}")
     for name, motor in description["motors"].items():
-        click.echo(
+        status(
             f"motor {name}: {motor['protocol']} id {motor['can_id']} on {motor['bus']} "
-            f"({motor['motor']})",
-            err=True,
+            f"({motor['motor']})"
         )
     ports = open_ports(bus_config, "rig", experiment.faults)
 
     def ready(loop: NodeLoop) -> None:
         if ready_file is not None:
             write_json_atomically(ready_file, description)
-            click.echo(f"ready: {ready_file}", err=True)
-        click.echo("serving: waiting for the controller's commands", err=True)
+            status(f"ready: {ready_file}")
+        status("serving: waiting for the controller's commands")
 
     started = time.perf_counter()
     try:

@@ -8,7 +8,7 @@ import click
 from hil.bus.ports import BusTiming
 from hil.bus.timing.faults import Faults
 from hil.cli.options import ExperimentOptions, experiment_options
-from hil.cli.progress import progress_bar
+from hil.cli.progress import progress_bar, status
 from hil.cli.run_json import run_document
 from hil.cli.summary import comparison_rows, format_table, outcome, summary_rows
 from hil.config.experiment import Experiment
@@ -91,16 +91,15 @@ def run(
         if path is not None:
             check_writable(path, option)
     session = HilSession(experiment, can_log=str(can_log) if can_log else None, record=record)
-    click.echo(
+    status(
         f"run: {session.run_id}, bus: {session.bus.kind} "
         f"({', '.join(session.bus.channels.values())}), "
-        f"mode: {experiment.mode}",
-        err=True,
+        f"mode: {experiment.mode}"
     )
     telemetry = session.experiment.telemetry
     if telemetry.enabled:
         endpoints = " ".join(f"--connect {e}" for e in telemetry.listen.values())
-        click.echo(f"telemetry: hil telemetry echo {endpoints}", err=True)
+        status(f"telemetry: hil telemetry echo {endpoints}")
     with progress_bar(100, "running") as bar:
         shown = [0]
 

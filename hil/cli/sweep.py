@@ -9,6 +9,7 @@ from pathlib import Path
 
 import click
 
+from hil.cli.progress import status
 from hil.files import write_json_atomically
 from hil.sweep.cell_process import ARTEFACTS, EXPERIMENT, CellRun
 from hil.sweep.engines import Engine, LocalEngine, RayEngine
@@ -55,10 +56,9 @@ def _progress(done: int, total: int, cell: Cell, run: CellRun, elapsed_s: float)
             what += f" at {document['outcome_time_s']:.2f} s"
     rate_s = elapsed_s / max(done, 1)
     left_s = rate_s * (total - done)
-    click.echo(
+    status(
         f"[{done}/{total}] cell {cell.index} {cell.label()}: {what} ({run.process_s:.1f} s)"
-        f"  elapsed {_clock(elapsed_s)}, left ~{_clock(left_s)}",
-        err=True,
+        f"  elapsed {_clock(elapsed_s)}, left ~{_clock(left_s)}"
     )
 
 
@@ -130,7 +130,7 @@ def run_command(
         else RayEngine(ray_address, workers, keep, timeout_s)
     )
     where = f"ray {ray_address}" if ray_address else f"{workers} local workers"
-    click.echo(f"sweep: {len(the_sweep.cells)} cells into {folder} ({where})", err=True)
+    status(f"sweep: {len(the_sweep.cells)} cells into {folder} ({where})")
     outcome = run_sweep(the_sweep, folder, engine, _progress)
     click.echo(format_rows(outcome.rows, the_sweep.keys))
     skipped = len(outcome.rows) - outcome.ran

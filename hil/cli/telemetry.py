@@ -3,17 +3,20 @@ endpoints (default: the controller's and the rig's on this host) and never touch
 `hil telemetry repair`: a recording or CAN log cut by a kill, made complete; `check`: every
 message of a recording decoded as an outside tool decodes it."""
 
-import sys
+import logging
 import time
 from pathlib import Path
 
 import click
 
+from hil.cli.progress import status
 from hil.histogram import summary_us
 from hil.telemetry.config import SessionMode, check_endpoint, open_session
 from hil.telemetry.record import read_recording, record
 from hil.telemetry.schema import to_json_values
 from hil.telemetry.subscribe import Subscription
+
+logger = logging.getLogger(__name__)
 
 
 def _endpoints(
@@ -65,7 +68,7 @@ def telemetry() -> None:
 
 def _subscribed(key: str, connect: tuple[str, ...]) -> None:
     """Say on stderr that the subscription is declared (a script can wait for the line)."""
-    click.echo(f"subscribed to {key} via {', '.join(connect)}", err=True)
+    status(f"subscribed to {key} via {', '.join(connect)}")
 
 
 def _session_mode(mode: str) -> SessionMode:
@@ -188,7 +191,7 @@ def plot(path: Path, out_dir: Path) -> None:
 
     recording = read_recording(path)
     if not recording.complete:
-        click.echo(f"{path}: cut short; plotting its complete chunks", err=True)
+        logger.warning("%s: cut short; plotting its complete chunks", path)
     for written in plot_recording(recording, out_dir):
         click.echo(f"wrote {written}")
 
@@ -286,7 +289,7 @@ def live(
     subscription = Subscription(list(connect), key, mode=_session_mode(mode), run_id=run_id)
     _subscribed(key, connect)
     server = foxglove.start_server(name="qp-hil", port=port)
-    click.echo(f"Foxglove WebSocket server on ws://127.0.0.1:{server.port}", err=True)
+    logger.info("Foxglove WebSocket server on ws://127.0.0.1:%d", server.port)
     view = LiveView()
     end = _until(duration_s)
     try:
@@ -309,8 +312,7 @@ def live(
 
 def _report_problems(subscription: Subscription) -> None:
     for problem in subscription.problems:
-        click.echo(f"skipped undecodable messages: {problem}", err=True)
-    sys.stderr.flush()
+        logger.warning("skipped undecodable messages: %s", problem)
 
 
 @telemetry.command()
@@ -328,7 +330,7 @@ def router(listen: tuple[str, ...], duration_s: float | None) -> None:
     experiment) and so do subscribers in client mode (`--mode client --connect ENDPOINT`), on
     this host or others. Runs until Ctrl-C, SIGTERM or --duration."""
     session = open_session(list(listen), [], "router")
-    click.echo(f"router listening on {', '.join(listen)}", err=True)
+    status(f"router listening on {', '.join(listen)}")
     end = _until(duration_s)
     try:
         while (remaining := end - time.monotonic()) > 0:

@@ -8,6 +8,7 @@ velocity from the stance leg) → the same walking tick as the direct loop (`Wal
 torque command per motor. Nothing here reads the simulator.
 """
 
+import logging
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -34,6 +35,8 @@ from motor_models.protocols.sensors import (
     ImuSample,
     decode_sensor,
 )
+
+logger = logging.getLogger(__name__)
 
 FloatArray = NDArray[np.float64]
 Outgoing = list[tuple[str, CanFrame]]
@@ -163,6 +166,9 @@ class ControllerNode:
     def enable_unheard_frames(self) -> Outgoing:
         """Enter motor mode again on the motors not heard from yet (a lost first frame)."""
         unheard = [c for c in self.clients if c.state is None]
+        if unheard:
+            names = ", ".join(c.joint.joint for c in unheard)
+            logger.info("not heard yet: %s; entering motor mode again", names)
         return _outgoing(unheard, lambda c: c.enable_frames())
 
     def receive(self, bus: str, frame: FrameLike) -> None:
@@ -283,6 +289,10 @@ class ControllerNode:
         ]
         again = [clients[i] for i in self.health.not_driving(self._last_tau, reported)]
         for client in again:
+            logger.info(
+                "%s: the driver reports no torque (reset?): entering motor mode again",
+                client.joint.joint,
+            )
             self.health.reenabled(time_s, client.joint.joint)
         outgoing = _outgoing(again, lambda c: c.enable_frames())
         self._last_tau = tau

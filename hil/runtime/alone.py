@@ -6,6 +6,7 @@ Ctrl-C ends the run the way its end would: the node's stop frames are sent (exit
 and its report is still taken, marked interrupted.
 """
 
+import logging
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
@@ -16,6 +17,8 @@ from hil.runtime.clocks import Clock, LockstepClock, RealtimeClock
 from hil.runtime.lifetime import LauncherGone
 from hil.runtime.loop import NodeLoop, run_loops
 from hil.runtime.node import StopFlag
+
+logger = logging.getLogger(__name__)
 
 
 def n_ticks(experiment: Experiment) -> int:
@@ -95,12 +98,16 @@ def run_alone(
         interrupted = False
         try:
             await_subscribers(loop, experiment)
+            logger.info(
+                "the %s node starts: %s, %d ticks", role, experiment.mode, n_ticks(experiment)
+            )
             run_loops([loop], own_clock(experiment), n_ticks(experiment))
         except LauncherGone:
             raise
         except KeyboardInterrupt:  # run_loops has sent the stop frames
             interrupted = True
             stop.set()
+        logger.info("the %s node stopped%s", role, " (interrupted)" if interrupted else "")
         return Alone(node_report(loop), interrupted)
     finally:
         if loop is not None:

@@ -12,6 +12,7 @@ If the controller dies, nothing tells the drivers but the silence: their command
 the torques, the rig (lock-step) notices the lost peer and steps on until they have.
 """
 
+import logging
 import multiprocessing as mp
 import os
 import queue
@@ -27,6 +28,7 @@ from hil.bus.ports import BusConfig, open_ports
 from hil.bus.timing.clock import SimClock
 from hil.config.experiment import Experiment
 from hil.errors import ConfigError, HilError, PeerLost
+from hil.logs import configure_logging
 from hil.runtime.alone import await_subscribers, n_ticks, node_loop, node_report, run_alone
 from hil.runtime.clocks import LockstepClock, RealtimeClock, SimulatedClock
 from hil.runtime.lifetime import LauncherGone, SharedFlag, die_with_parent
@@ -35,6 +37,8 @@ from hil.runtime.node import NodeError
 from hil.runtime.result import HilResult
 from hil.telemetry.recorder_process import RecorderProcess
 from motor_models.config_io import check_writable
+
+logger = logging.getLogger(__name__)
 
 IN_PROCESS_CLOSING_S = 0.05
 """One thread: the stop frames are queued before the rig looks, so its closing is short."""
@@ -54,8 +58,10 @@ def _node_process(
     can_log: str | None,
     parent_pid: int,
 ) -> None:
-    """A spawned node: open its ports, run, put ("report"|"error", role, payload) on `results`."""
+    """A spawned node: open its ports, run, put ("report"|"error", role, payload) on `results`.
+    It logs at its launcher's level (`HIL_LOG_LEVEL`, inherited)."""
     die_with_parent(parent_pid)
+    configure_logging()
     try:
         experiment = Experiment.model_validate_json(experiment_json)
         ports = open_ports(BusConfig.model_validate_json(bus_json), role, experiment.faults)
@@ -120,6 +126,8 @@ class HilSession:
     # --- in one process (virtual bus) --------------------------------------------------------
     def _run_in_process(self) -> HilResult:
         experiment, n = self.experiment, n_ticks(self.experiment)
+        how = "two threads" if experiment.mode == "realtime" else "one thread"
+        logger.info("both nodes in this process (the virtual bus), %s, %d ticks", how, n)
         stop = threading.Event()
         sim = SimClock() if experiment.simulated_bus else None
         ports = {role: open_ports(self.bus, role, experiment.faults, sim) for role in ROLES}
@@ -230,6 +238,7 @@ class HilSession:
                 )
                 process.start()
                 self.processes[role] = process
+                logger.info("spawned the %s node, pid %s", role, process.pid)
         except BaseException:
             self._reap()
             raise
@@ -288,7 +297,7 @@ class HilSession:
         """Every spawned node ends: told to stop, then joined, then terminated, then killed."""
         if hasattr(self, "_stop"):
             self._stop.set()
-        for process in self.processes.values():
+        for role, process in self.processes.items():
             process.join(JOIN_TIMEOUT_S)
             if process.is_alive():
                 process.terminate()
@@ -296,6 +305,7 @@ class HilSession:
             if process.is_alive():
                 process.kill()
                 process.join()
+            logger.info("the %s node ended, exit code %s", role, process.exitcode)
 
     def run(self) -> HilResult:
         """The whole run; with `record`, a recorder process is up before the first tick (the
@@ -304,6 +314,7 @@ class HilSession:
         if self.record is not None:
             recorder = RecorderProcess(self.record, list(self.experiment.telemetry.listen.values()))
             recorder.start()
+            logger.info("recorder up, pid %s, writing %s", recorder.process.pid, self.record)
             telemetry = self.experiment.telemetry.model_copy(
                 update={
                     "wait_for_subscribers_s": max(

@@ -34,6 +34,7 @@ def _recorder_main(
 ) -> None:
     import threading
 
+    from hil.logs import configure_logging
     from hil.runtime.lifetime import die_with_parent
     from hil.telemetry.record import record
     from hil.telemetry.subscribe import Subscription
@@ -42,6 +43,7 @@ def _recorder_main(
     # inside one: an exception raised mid-record left a torn record before the index
     signalled = threading.Event()
     die_with_parent(parent_pid, on_signal=lambda signum: signalled.set())
+    configure_logging()  # its launcher's level (HIL_LOG_LEVEL, inherited)
     try:
         subscription = Subscription(connect)
         ready.set()
