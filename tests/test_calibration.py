@@ -245,10 +245,11 @@ def test_calibrate_command_writes_the_file_the_report_and_the_plot(tmp_path: Pat
 
 def test_json_summary_on_stdout(tmp_path: Path) -> None:
     out = tmp_path / "cal.yaml"
-    args = ["calibrate", "AK80-9", "-o", str(out), "--speeds", str(SHORT_SPEEDS), "--json"]
+    args = ["calibrate", "AK80-9", "-o", str(out), "--speeds", str(SHORT_SPEEDS), "--json", "-"]
     result = CliRunner().invoke(cli, args)
     assert result.exit_code == 0, result.stderr
-    summary = json.loads(result.stdout)
+    summary = json.loads(result.stdout)  # the document alone: "wrote" lines on stderr
+    assert f"wrote {out}" in result.stderr
     for name, parameter in summary["parameters"].items():
         assert parameter["low"] <= parameter["value"] <= parameter["high"], name
     assert summary["parameters"]["positive.peak_torque_nm"]["datasheet"] == 18.0

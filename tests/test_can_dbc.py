@@ -158,7 +158,7 @@ def test_hil_can_refuses_a_bad_dbc_and_an_unknown_bus_in_one_line(
     log.write_text("(0.000000) can0 0A2#0000000000000001 R\n")
     for args, message in (
         (["decode", str(log), "--dbc", str(not_dbc)], f"error: {not_dbc}: not a readable DBC"),
-        (["dbc", "--bus", "can7", "-o", str(tmp_path / "x.dbc")], "error: no bus can7"),
+        (["dbc", "--wiring-bus", "can7", "-o", str(tmp_path / "x.dbc")], "error: no bus can7"),
     ):
         with pytest.raises(SystemExit) as exit_:
             main(["can", *args])

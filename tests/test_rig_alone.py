@@ -51,7 +51,7 @@ def test_the_external_example_holds_the_walker_against_hil_rig(mode: str, tmp_pa
     ready, summary = tmp_path / "rig.json", tmp_path / "summary.json"
     rig = start(
         *HIL, "rig", "--bus", "udp_multicast", "--mode", mode, "--duration", "30",
-        "--hold-s", "30", "--ready-file", str(ready), "--summary-json", str(summary),
+        "--hold-s", "30", "--ready-file", str(ready), "--json", str(summary),
     )  # fmt: skip
     hold_s = "3" if mode == "lockstep" else "1"
     try:

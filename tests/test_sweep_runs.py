@@ -45,7 +45,7 @@ def finished(
         "2",
         "--keep",
         "can-log",
-        "--summary-json",
+        "--json",
         str(folder / "summary.json"),
     )
     assert done.returncode == 0, done.stderr
@@ -94,7 +94,7 @@ def test_a_cell_equals_hil_run_of_its_experiment_file_bit_for_bit(
             str(cell / "experiment.yaml"),
             "--can-log",
             str(tmp_path / "can.log"),
-            "--summary-json",
+            "--json",
             str(tmp_path / "summary.json"),
         ],
         capture_output=True,

@@ -40,7 +40,7 @@ def test_a_client_behind_a_router_hears_both_nodes_and_picks_a_run(tmp_path: Pat
         router = start(*HIL, "telemetry", "router", "--listen", endpoint)
         processes.append(router)
         await_line(router, "router listening on ", timeout_s=60.0)
-        client = [*HIL, "telemetry", "stats", "--mode", "client", "--connect", endpoint]
+        client = [*HIL, "telemetry", "stats", "--zenoh-mode", "client", "--connect", endpoint]
         every_run = start(*client)
         other_run = start(*client, "--run", "hil-00000000")
         processes += [every_run, other_run]

@@ -21,7 +21,7 @@ def test_walk_command_summarizes_and_plots(tmp_path: Path) -> None:
         "1.5",
         "--plot-dir",
         str(tmp_path),
-        "--summary-json",
+        "--json",
         str(summary),
     ]
     result = CliRunner().invoke(cli, args)

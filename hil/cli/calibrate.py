@@ -1,7 +1,6 @@
 """`hil calibrate MOTOR`: identify one motor's torque-speed envelope over CAN and write a
 calibration file the wiring can point a joint at."""
 
-import json
 import logging
 import math
 from pathlib import Path
@@ -22,6 +21,7 @@ from hil.calibration.sweep import (
 )
 from hil.calibration.text_report import report_text, summary
 from hil.cli.motors import resolve_motor
+from hil.cli.options import JsonSummary, json_option
 from hil.cli.progress import progress_bar, status
 from motor_models.catalog import default_catalog
 from motor_models.errors import ConfigError
@@ -52,7 +52,7 @@ logger = logging.getLogger(__name__)
     type=click.Path(dir_okay=False, path_type=Path),
     help="The one-page text report [default: OUTPUT with .report.txt for its suffix].",
 )
-@click.option("--json", "as_json", is_flag=True, help="A machine-readable summary on stdout.")
+@json_option("every fitted parameter with its interval and datasheet figure, the files")
 @click.option("--can-id", type=int, default=1, show_default=True)
 @click.option("--serial", default="bench-unit", show_default=True, help="Unit serial number.")
 @click.option(
@@ -127,7 +127,7 @@ def calibrate_command(
     output: Path,
     plot_path: Path | None,
     report_path: Path | None,
-    as_json: bool,
+    json_path: Path | None,
     can_id: int,
     serial: str,
     torque_range_nm: float | None,
@@ -146,6 +146,7 @@ def calibrate_command(
     catalog name or a motor-spec file. Aborts (exit 1, no file) on a fault or a silent driver."""
     outputs = Outputs(output, report_path or output.with_suffix(".report.txt"), plot_path)
     outputs.check(("--output", "--report", "--plot"))
+    out = JsonSummary(json_path)
     _check_numbers(can_id, n_speeds, torque_range_nm, max_speed_rad_s)
     datasheet = resolve_motor(motor, default_catalog())
     if torque_range_nm is None:
@@ -193,13 +194,11 @@ def calibrate_command(
     finally:
         for port in [*ports.values(), *([bench_port] if bench_port else [])]:
             port.close()
-    if as_json:
-        click.echo(json.dumps(summary(report), indent=2))
-        return
-    click.echo(report_text(report), nl=False)
+    out.text(report_text(report).rstrip("\n"))
     for path in (outputs.path, outputs.report, outputs.plot):
         if path is not None:
-            click.echo(f"wrote {path}")
+            out.wrote(path)
+    out.write(summary(report))
 
 
 def _bench_settings(path: Path | None, ideal: bool, seed: int) -> BenchSettings:

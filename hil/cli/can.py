@@ -22,8 +22,8 @@ def can_command() -> None:
     """DBC files for a robot's CAN traffic, and a CAN log decoded with them."""
 
 
-_BUS = click.option(
-    "--bus",
+_BUS = click.option(  # not --bus: that is a transport (virtual, udp_multicast, socketcan)
+    "--wiring-bus",
     "buses",
     multiple=True,
     metavar="NAME",
@@ -32,13 +32,7 @@ _BUS = click.option(
 
 
 @can_command.command("dbc")
-@click.argument(
-    "wiring_path",
-    metavar="[WIRING]",
-    required=False,
-    default=DEFAULT_WIRING,
-    type=click.Path(exists=True, dir_okay=False, path_type=Path),
-)
+@wiring_option("rabbit's")
 @click.option(
     "-o",
     "--output",
@@ -52,11 +46,10 @@ _BUS = click.option(
     default=True,
     help="With the calibration bench's dynamometer frames (0x0C0, 0x0C1) [default: with].",
 )
-def dbc(wiring_path: Path, output: Path, buses: tuple[str, ...], dyno: bool) -> None:
-    """One DBC for the CAN traffic of WIRING [default: rabbit's, robots/rabbit/wiring.yaml in
-    the installed configs package]: MIT mode per motor id (decode-only), ODrive CANSimple per
-    node id, the sensor and dynamometer frames."""
-    database = wiring_database(load_wiring(wiring_path), buses or None, with_dyno=dyno)
+def dbc(wiring: Path | None, output: Path, buses: tuple[str, ...], dyno: bool) -> None:
+    """One DBC for the CAN traffic of a wiring (--wiring): MIT mode per motor id
+    (decode-only), ODrive CANSimple per node id, the sensor and dynamometer frames."""
+    database = wiring_database(load_wiring(wiring or DEFAULT_WIRING), buses or None, with_dyno=dyno)
     try:
         output.parent.mkdir(parents=True, exist_ok=True)
         cantools.database.dump_file(database, str(output))

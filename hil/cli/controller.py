@@ -11,8 +11,16 @@ from typing import Any
 import click
 
 from hil.bus.ports import BusConfig, open_ports
-from hil.cli.options import ExperimentOptions, experiment_options
+from hil.cli.options import (
+    ExperimentOptions,
+    JsonSummary,
+    controller_option,
+    experiment_options,
+    json_option,
+    speed_option,
+)
 from hil.cli.progress import progress_bar, status
+from hil.cli.run_json import run_document
 from hil.cli.summary import format_table, summary_rows
 from hil.config.experiment import Experiment
 from hil.errors import ConfigError, HilError
@@ -73,8 +81,8 @@ def _with_rig(
 
 @click.command("controller")
 @experiment_options
-@click.option("--controller", type=click.Choice(["clf", "tsc"]), help="[default: tsc]")
-@click.option("--speed", "speed_m_s", type=float, help="Target speed, m/s [default: 0.5].")
+@controller_option
+@speed_option
 @click.option(
     "--rig-file",
     type=click.Path(dir_okay=False, path_type=Path),
@@ -86,12 +94,14 @@ def _with_rig(
     type=click.Path(dir_okay=False, path_type=Path),
     help="Write every frame the controller sent and received, candump log format.",
 )
+@json_option("hil run's, from the controller's side: outcome, tracking, frames, wall time")
 def controller(
     options: ExperimentOptions,
     controller: str | None,
     speed_m_s: float | None,
     rig_file: Path | None,
     can_log: Path | None,
+    json_path: Path | None,
 ) -> None:
     """Run the QP controller node alone: it enters motor mode on every motor, walks the robot
     for the duration from the IMU, contact and motor replies it receives, and exits motor mode
@@ -102,6 +112,7 @@ def controller(
     experiment = options.load("hil controller options", walk)
     if can_log is not None:
         check_writable(can_log, "--can-log")
+    out = JsonSummary(json_path)
     if rig_file is not None:
         if options.names_a_bus:
             raise click.BadParameter("the rig file gives the bus: drop --bus/--channel/--udp-port")
@@ -153,9 +164,10 @@ def controller(
         time.perf_counter() - started,
         alone.interrupted,
     )
-    click.echo(format_table(summary_rows(result)))
+    out.text(format_table(summary_rows(result)))
     if can_log is not None:
-        click.echo(f"wrote {can_log}")
+        out.wrote(can_log)
+    out.write(run_document(result, run_id))
     for role, error in result.errors.items():
         click.echo(f"{role}: {error}", err=True)
     if not result.ok:

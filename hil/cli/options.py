@@ -1,7 +1,10 @@
-"""The options `hil run`, `hil rig` and `hil controller` share: which experiment, which bus, which
-mode, how long. Each command applies them on top of its experiment file."""
+"""The options the commands share, so that each means one thing everywhere: which experiment,
+which bus, which mode, how long (`hil run`, `hil rig`, `hil controller`, applied on top of the
+experiment file); the walk's `--controller` and `--speed`; `--wiring FILE`; and `--json FILE`,
+a command's summary as one JSON document (`JsonSummary`)."""
 
 import functools
+import json
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, fields
 from pathlib import Path
@@ -11,7 +14,8 @@ import click
 
 from hil.bus.ports import BusConfig
 from hil.config.experiment import Experiment, load_experiment
-from motor_models.config_io import validate
+from hil.files import write_json_atomically
+from motor_models.config_io import check_writable, validate
 
 F = TypeVar("F", bound=Callable[..., Any])
 
@@ -53,6 +57,18 @@ class ExperimentOptions:
 
 _SHARED = tuple(f.name for f in fields(ExperimentOptions))
 
+# the walk's settings, the same in `run`, `rig`, `controller` and `walk` (not given: the
+# experiment's, else the walk's defaults)
+duration_option = click.option(
+    "--duration", "duration_s", type=float, help="Simulated seconds [default: 10]."
+)
+controller_option = click.option(
+    "--controller", type=click.Choice(["clf", "tsc"]), help="The QP [default: tsc]."
+)
+speed_option = click.option(
+    "--speed", "speed_m_s", type=float, help="Target speed, m/s [default: 0.5]."
+)
+
 
 def experiment_options(command: F) -> F:
     """EXPERIMENT_FILE, --wiring, --bus, --channel, --udp-port, --mode, --duration,
@@ -92,9 +108,7 @@ def experiment_options(command: F) -> F:
         click.option(
             "--mode", type=click.Choice(["lockstep", "realtime"]), help="[default: lockstep]"
         ),
-        click.option(
-            "--duration", "duration_s", type=float, help="Simulated seconds [default: 10]."
-        ),
+        duration_option,
         click.option(
             "--startup-timeout",
             "startup_timeout_s",
@@ -118,6 +132,52 @@ def wiring_option(default: str) -> Callable[[F], F]:
         help=f"The robot's wiring file [default: {default}, robots/rabbit/wiring.yaml in the "
         "installed configs package].",
     )
+
+
+STDOUT = Path("-")
+
+
+def json_option(contents: str) -> Callable[[F], F]:
+    """--json FILE, the same option in every command with a summary; `contents`: what the
+    document holds, for the help."""
+    return click.option(
+        "--json",
+        "json_path",
+        metavar="FILE",
+        type=click.Path(dir_okay=False, allow_dash=True, path_type=Path),
+        help=f"Also write the summary as one JSON document to FILE ({contents}); - writes it to "
+        "stdout, which then holds the document alone.",
+    )
+
+
+class JsonSummary:
+    """Where a command's output goes with `--json FILE`: the document to FILE (written whole,
+    `hil.files`), or for `-` to stdout, alone there: the text summary is left out and the
+    `wrote FILE` lines go to stderr. The file is checked writable at once, before the run."""
+
+    def __init__(self, path: Path | None) -> None:
+        self.path = path
+        self.to_stdout = path == STDOUT
+        if path is not None and not self.to_stdout:
+            check_writable(path, "--json")
+
+    def text(self, text: str) -> None:
+        """A piece of the text summary: on stdout, unless the document goes there."""
+        if not self.to_stdout:
+            click.echo(text)
+
+    def wrote(self, path: Path | str) -> None:
+        click.echo(f"wrote {path}", err=self.to_stdout)
+
+    def write(self, document: Mapping[str, Any]) -> None:
+        """The document, if --json was given."""
+        if self.path is None:
+            return
+        if self.to_stdout:
+            click.echo(json.dumps(document, indent=2))
+        else:
+            write_json_atomically(self.path, dict(document))
+            self.wrote(self.path)
 
 
 def load_with_options(

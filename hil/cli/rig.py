@@ -10,7 +10,7 @@ from pathlib import Path
 import click
 
 from hil.bus.ports import open_ports
-from hil.cli.options import ExperimentOptions, experiment_options
+from hil.cli.options import ExperimentOptions, JsonSummary, experiment_options, json_option
 from hil.cli.progress import status
 from hil.cli.summary import bus_row, distance_m, format_table, rig_rows, tail_rows
 from hil.errors import ConfigError
@@ -59,11 +59,9 @@ def _joints(text: str | None) -> list[str] | None:
     help="Once every bus is open, write this JSON file (buses as can.Bus arguments, motors, "
     "sensors, telemetry, mode); it is removed when the rig ends.",
 )
-@click.option(
-    "--summary-json",
-    type=click.Path(dir_okay=False, path_type=Path),
-    help="At the end, write the ground truth and counters here (JSON): why it ended, fell, "
-    "distance, the base's path, per-driver state and counters, frames for no driver.",
+@json_option(
+    "the ground truth and counters: why it ended, fell, distance, the base's path, per-driver "
+    "state and counters, frames for no driver"
 )
 @click.option(
     "--can-log",
@@ -76,7 +74,7 @@ def rig(
     lockstep_motors: str | None,
     until_fall: bool | None,
     ready_file: Path | None,
-    summary_json: Path | None,
+    json_path: Path | None,
     can_log: Path | None,
 ) -> None:
     """Serve the emulated robot on a bus until its duration ends, Ctrl-C, or (by default) the
@@ -101,9 +99,9 @@ def rig(
         )
     if experiment.simulated_bus:
         raise ConfigError("a timed bus in lock-step runs on simulated time in one process")
-    for option, path in (("--summary-json", summary_json), ("--can-log", can_log)):
-        if path is not None:
-            check_writable(path, option)
+    out = JsonSummary(json_path)
+    if can_log is not None:
+        check_writable(can_log, "--can-log")
     if ready_file is not None:  # checked on its temporary name: a waiting reader sees it whole
         if ready_file.is_dir():
             raise ConfigError(f"--ready-file: {ready_file}: is a folder, not a file")
@@ -160,11 +158,11 @@ def rig(
     )
     rows = [bus_row(result), ("mode", experiment.mode), ("ended", detail)]
     rows.append(("distance", f"{distance_m(result):.3f} m (ground truth)"))
-    click.echo(format_table(rows + rig_rows(result) + tail_rows(result)))
+    out.text(format_table(rows + rig_rows(result) + tail_rows(result)))
     if can_log is not None:
-        click.echo(f"wrote {can_log}")
-    if summary_json is not None:
-        document = ground_truth(
+        out.wrote(can_log)
+    out.write(
+        ground_truth(
             report,
             run_id,
             experiment.mode,
@@ -172,8 +170,7 @@ def rig(
             experiment.walk.duration_s,
             alone.interrupted,
         )
-        write_json_atomically(summary_json, document)
-        click.echo(f"wrote {summary_json}")
+    )
     if kind == "interrupted":
         raise SystemExit(130)
     if kind not in OK_ENDS:

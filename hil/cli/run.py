@@ -7,12 +7,18 @@ import click
 
 from hil.bus.ports import BusTiming
 from hil.bus.timing.faults import Faults
-from hil.cli.options import ExperimentOptions, experiment_options
+from hil.cli.options import (
+    ExperimentOptions,
+    JsonSummary,
+    controller_option,
+    experiment_options,
+    json_option,
+    speed_option,
+)
 from hil.cli.progress import progress_bar, status
 from hil.cli.run_json import run_document
 from hil.cli.summary import comparison_rows, format_table, outcome, summary_rows
 from hil.config.experiment import Experiment
-from hil.files import write_json_atomically
 from hil.runtime.launch import HilSession
 from motor_models.config_io import check_writable, load_model, parse_yaml, validate
 from motor_models.errors import ConfigError
@@ -20,8 +26,8 @@ from motor_models.errors import ConfigError
 
 @click.command("run")
 @experiment_options
-@click.option("--controller", type=click.Choice(["clf", "tsc"]), help="[default: tsc]")
-@click.option("--speed", "speed_m_s", type=float, help="Target speed, m/s [default: 0.5].")
+@controller_option
+@speed_option
 @click.option(
     "--can-log",
     type=click.Path(dir_okay=False, path_type=Path),
@@ -54,12 +60,7 @@ from motor_models.errors import ConfigError
 @click.option(
     "--compare", is_flag=True, help="Also run the direct loop on the same scenario and compare."
 )
-@click.option(
-    "--summary-json",
-    type=click.Path(dir_okay=False, path_type=Path),
-    help="Also write the run's figures as one flat JSON document (outcome, distance, speed, "
-    "tracking, clipped torques, frames, wall time; docs/hil.md).",
-)
+@json_option("outcome, distance, speed, tracking, clipped torques, frames, wall time")
 def run(
     options: ExperimentOptions,
     controller: str | None,
@@ -70,7 +71,7 @@ def run(
     faults_spec: str | None,
     bus_plot: Path | None,
     compare: bool,
-    summary_json: Path | None,
+    json_path: Path | None,
 ) -> None:
     """Run a HIL experiment: the rig (MuJoCo plant, emulated motor drivers, IMU and contact
     nodes) and the QP controller as separate nodes talking only CAN. With no file: the
@@ -81,15 +82,10 @@ def run(
     experiment = _with_bus_physics(experiment, bitrate, faults_spec)
     if bus_plot is not None and experiment.bus.timing is None:
         raise click.BadParameter("needs a timed bus: give --bitrate", param_hint="--bus-plot")
-    outputs = (
-        ("--can-log", can_log),
-        ("--record", record),
-        ("--bus-plot", bus_plot),
-        ("--summary-json", summary_json),
-    )
-    for option, path in outputs:
+    for option, path in (("--can-log", can_log), ("--record", record), ("--bus-plot", bus_plot)):
         if path is not None:
             check_writable(path, option)
+    out = JsonSummary(json_path)
     session = HilSession(experiment, can_log=str(can_log) if can_log else None, record=record)
     status(
         f"run: {session.run_id}, bus: {session.bus.kind} "
@@ -111,9 +107,9 @@ def run(
 
         session.progress = progress
         result = session.run()
-    click.echo(format_table(summary_rows(result)))
+    out.text(format_table(summary_rows(result)))
     if can_log and result.controller is not None:
-        click.echo(f"wrote {can_log}")
+        out.wrote(can_log)
     if bus_plot is not None and result.controller is not None and result.controller.buses:
         title = f"hil run: {experiment.walk.controller.upper()}-QP, {outcome(result)}"
         faults = experiment.faults
@@ -123,22 +119,19 @@ def run(
         }
         from hil.plots.bus import plot_buses  # matplotlib loads on the first plot (~0.4 s)
 
-        written = plot_buses(result.controller.buses, result.events, bus_off, title, bus_plot)
-        click.echo(f"wrote {written}")
+        out.wrote(plot_buses(result.controller.buses, result.events, bus_off, title, bus_plot))
     if result.recording is not None:
         r = result.recording
-        click.echo(f"wrote {r.path}: {r.messages} telemetry messages, {r.lost} lost")
+        out.wrote(f"{r.path}: {r.messages} telemetry messages, {r.lost} lost")
     if compare:
         wiring = experiment.load_wiring()
         # the simulator, imported here only: a spawned node re-imports the CLI (its main module)
         from hil.rig.direct import run_direct
 
         direct = run_direct(wiring.description, wiring, experiment.walk)
-        click.echo("\nHIL vs direct loop (same scenario):")
-        click.echo(format_table(comparison_rows(result, direct)))
-    if summary_json is not None:
-        write_json_atomically(summary_json, run_document(result, session.run_id))
-        click.echo(f"wrote {summary_json}")
+        out.text("\nHIL vs direct loop (same scenario):")
+        out.text(format_table(comparison_rows(result, direct)))
+    out.write(run_document(result, session.run_id))
     for role, error in result.errors.items():
         click.echo(f"{role}: {error}", err=True)
     if not result.ok:

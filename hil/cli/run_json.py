@@ -1,4 +1,4 @@
-"""`hil run --summary-json FILE`: the run's figures as one flat JSON document, for scripts and
+"""`hil run --json FILE`: the run's figures as one flat JSON document, for scripts and
 for `hil sweep` (one row of its results per run). Standard JSON: a figure that does not exist
 (no walking ticks, no rig report) is null, never NaN."""
 

@@ -9,14 +9,13 @@ from pathlib import Path
 
 import click
 
+from hil.cli.options import JsonSummary, json_option
 from hil.cli.progress import status
-from hil.files import write_json_atomically
 from hil.sweep.cell_process import ARTEFACTS, EXPERIMENT, CellRun
 from hil.sweep.engines import Engine, LocalEngine, RayEngine
 from hil.sweep.results import CSV, PARQUET, format_rows, read_results
 from hil.sweep.runner import SweepOutcome, read_index, run_sweep
 from hil.sweep.spec import Cell, Sweep, load_sweep
-from motor_models.config_io import check_writable
 from motor_models.errors import ConfigError
 
 DEFAULT_TIMEOUT_S = 900.0
@@ -102,11 +101,7 @@ def _clock(seconds: float) -> str:
     metavar="can-log,mcap",
     help="Per-cell artefacts kept in DIR/cells/<id>/ (the mcap needs telemetry on).",
 )
-@click.option(
-    "--summary-json",
-    type=click.Path(dir_okay=False, path_type=Path),
-    help="Also write the sweep's outcome as JSON: cells, outcomes counted, the results files.",
-)
+@json_option("cells, finished, run now, outcomes counted, the results files")
 def run_command(
     sweep_file: Path,
     output: Path | None,
@@ -114,15 +109,14 @@ def run_command(
     ray_address: str | None,
     timeout_s: float,
     keep: tuple[str, ...],
-    summary_json: Path | None,
+    json_path: Path | None,
 ) -> None:
     """Run every cell of SWEEP_FILE not finished in DIR yet; write DIR/results.csv and .parquet
     after each. Exits 1 if a cell is an error row, 130 on Ctrl-C (the results file holds the
     finished cells; run again to go on)."""
     the_sweep = load_sweep(sweep_file)
     _check_keep(the_sweep, keep)
-    if summary_json is not None:
-        check_writable(summary_json, "--summary-json")
+    out = JsonSummary(json_path)
     folder = output or Path("sweeps") / sweep_file.stem
     engine: Engine = (
         LocalEngine(workers, keep, timeout_s)
@@ -132,15 +126,13 @@ def run_command(
     where = f"ray {ray_address}" if ray_address else f"{workers} local workers"
     status(f"sweep: {len(the_sweep.cells)} cells into {folder} ({where})")
     outcome = run_sweep(the_sweep, folder, engine, _progress)
-    click.echo(format_rows(outcome.rows, the_sweep.keys))
+    out.text(format_rows(outcome.rows, the_sweep.keys))
     skipped = len(outcome.rows) - outcome.ran
-    click.echo(
-        f"wrote {folder / 'results.csv'} and results.parquet: {len(outcome.rows)} of "
+    out.wrote(
+        f"{folder / 'results.csv'} and results.parquet: {len(outcome.rows)} of "
         f"{len(the_sweep.cells)} cells ({outcome.ran} run now, {skipped} finished before)"
     )
-    if summary_json is not None:
-        write_json_atomically(summary_json, _summary(the_sweep, folder, outcome))
-        click.echo(f"wrote {summary_json}")
+    out.write(_summary(the_sweep, folder, outcome))
     if outcome.interrupted:
         click.echo("interrupted: run the same command again to finish", err=True)
         raise SystemExit(130)

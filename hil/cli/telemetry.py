@@ -41,8 +41,9 @@ _connect = click.option(
     "endpoints when it starts.",
 )
 _key = click.option("--key", default="hil/**", show_default=True, help="Key expression to follow.")
-_mode = click.option(
-    "--mode",
+_mode = click.option(  # not --mode: that is a run's lockstep or realtime, in run, rig, controller
+    "--zenoh-mode",
+    "mode",
     type=click.Choice(["peer", "client"]),
     default="peer",
     show_default=True,
@@ -327,7 +328,7 @@ def _report_problems(subscription: Subscription) -> None:
 @_duration
 def router(listen: tuple[str, ...], duration_s: float | None) -> None:
     """A Zenoh router for telemetry: the nodes connect to it (`telemetry.connect` in the
-    experiment) and so do subscribers in client mode (`--mode client --connect ENDPOINT`), on
+    experiment) and so do subscribers in client mode (`--zenoh-mode client --connect ENDPOINT`), on
     this host or others. Runs until Ctrl-C, SIGTERM or --duration."""
     session = open_session(list(listen), [], "router")
     status(f"router listening on {', '.join(listen)}")

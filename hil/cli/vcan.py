@@ -1,5 +1,5 @@
 """`hil vcan up|down|status`: the commands that create, remove and check virtual CAN
-interfaces. They are printed; `--run` also runs them (root, and a kernel with CAN, needed).
+interfaces. They are printed; `--execute` also runs them (root, and a kernel with CAN, needed).
 
 A txqueuelen of 1000 keeps 1 kHz bursts (a tick's commands and replies on one bus) clear of
 ENOBUFS; vcan's default of 0-10 frames is what makes a burst fail.
@@ -19,7 +19,9 @@ DEFAULT_TXQUEUELEN = 1000
 _interfaces = click.option(
     "-n", "--count", type=int, default=2, show_default=True, help="vcan0 .. vcan<count-1>."
 )
-_run = click.option("--run", "execute", is_flag=True, help="Run the commands, not just print them.")
+_execute_option = click.option(  # not --run: that is a run id in `hil telemetry`
+    "--execute", is_flag=True, help="Run the commands, not just print them."
+)
 
 
 def kernel_has_can() -> str | None:
@@ -48,7 +50,7 @@ def vcan() -> None:
 @vcan.command()
 @_interfaces
 @click.option("--txqueuelen", type=int, default=DEFAULT_TXQUEUELEN, show_default=True)
-@_run
+@_execute_option
 def up(count: int, txqueuelen: int, execute: bool) -> None:
     """Load vcan and create vcan0.. up, with a txqueuelen that avoids ENOBUFS at 1 kHz."""
     commands = [["modprobe", "vcan"]]
@@ -62,7 +64,7 @@ def up(count: int, txqueuelen: int, execute: bool) -> None:
 
 @vcan.command()
 @_interfaces
-@_run
+@_execute_option
 def down(count: int, execute: bool) -> None:
     """Remove vcan0.. ."""
     _execute([["ip", "link", "delete", f"vcan{i}"] for i in range(count)], execute)
@@ -87,7 +89,7 @@ def status() -> None:
         )
         click.echo(f"{interface.name:<10} {state:<8} txqueuelen {queue}{advice}")
     if not found:
-        click.echo("no CAN interfaces: `hil vcan up --run` (as root) creates vcan0 and vcan1")
+        click.echo("no CAN interfaces: `hil vcan up --execute` (as root) creates vcan0 and vcan1")
     if problem is not None:
         click.echo(
             "no CAN in this kernel: scripts/vcan-vm.sh -- COMMAND runs COMMAND beside a real one"

@@ -9,11 +9,17 @@ import numpy as np
 
 import configs
 from controller.walk_run import WalkConfig, WalkLog
-from hil.cli.options import wiring_option
+from hil.cli.options import (
+    JsonSummary,
+    controller_option,
+    duration_option,
+    json_option,
+    speed_option,
+    wiring_option,
+)
 from hil.cli.progress import progress_bar
 from hil.config.wiring import load_wiring
-from hil.files import write_json_atomically
-from motor_models.config_io import check_writable, validate
+from motor_models.config_io import validate
 
 DEFAULT_WIRING = configs.path("robots/rabbit/wiring.yaml")
 
@@ -76,9 +82,9 @@ def _finite(value: Any) -> float | None:
 
 
 @click.command("walk")
-@click.option("--controller", type=click.Choice(["clf", "tsc"]), default="tsc", show_default=True)
-@click.option("--speed", "speed_m_s", type=float, default=0.5, show_default=True, help="m/s")
-@click.option("--duration", "duration_s", type=float, default=10.0, show_default=True, help="s")
+@controller_option
+@speed_option
+@duration_option
 @click.option("--push", "pushes", multiple=True, help="TIME_S:FORCE_N on the torso for 0.1 s.")
 @click.option(
     "--plot-dir",
@@ -87,31 +93,22 @@ def _finite(value: Any) -> float | None:
     help="Write the outputs/torques/phase-portrait/steps PNGs into this folder.",
 )
 @wiring_option("rabbit's")
-@click.option(
-    "--summary-json",
-    "summary_json",
-    type=click.Path(dir_okay=False, path_type=Path),
-    help="Also write the summary as one JSON document here (as hil run's).",
-)
+@json_option("outcome, distance, speed, tracking, QP fallbacks, tick times")
 def walk(
-    controller: str,
-    speed_m_s: float,
-    duration_s: float,
+    controller: str | None,
+    speed_m_s: float | None,
+    duration_s: float | None,
     pushes: tuple[str, ...],
     plot_dir: Path | None,
     wiring: Path | None,
-    summary_json: Path | None,
+    json_path: Path | None,
 ) -> None:
     """Walk the five-link walker in simulation, controller reading MuJoCo directly."""
-    options = {
-        "controller": controller,
-        "speed_m_s": speed_m_s,
-        "duration_s": duration_s,
-        "pushes": [_parse_push(p) for p in pushes],
-    }
+    given = {"controller": controller, "speed_m_s": speed_m_s, "duration_s": duration_s}
+    options: dict[str, object] = {k: v for k, v in given.items() if v is not None}
+    options["pushes"] = [_parse_push(p) for p in pushes]
     config = validate(WalkConfig, options, "hil walk options")
-    if summary_json is not None:
-        check_writable(summary_json, "--summary-json")
+    out = JsonSummary(json_path)
     robot = load_wiring(wiring or DEFAULT_WIRING)
     with progress_bar(100, "simulating") as bar:
         last = [0]
@@ -127,14 +124,12 @@ def walk(
         log = run_direct(robot.description, robot, config, progress=progress)
         bar.update(100 - last[0])
     for line in summary_lines(log):
-        click.echo(line)
-    if summary_json is not None:
-        write_json_atomically(summary_json, walk_document(log))
-        click.echo(f"wrote {summary_json}")
+        out.text(line)
+    out.write(walk_document(log))
     if plot_dir is not None:
         from hil.plots.walking import plot_walk
 
         for path in plot_walk(log, plot_dir):
-            click.echo(f"wrote {path}")
+            out.wrote(path)
     if log.fall_reason:
         raise SystemExit(1)

@@ -1,4 +1,4 @@
-"""`hil rig --summary-json FILE`: what the emulated robot saw, as one JSON document for a test or
+"""`hil rig --json FILE`: what the emulated robot saw, as one JSON document for a test or
 a script: why the run ended, whether the robot fell, how far it went, the base's path, and per
 driver its end state and counters (commands, clipped, timeouts, faults, malformed frames)."""
 

@@ -89,14 +89,14 @@ def run_cell(
     timeout_s: float,
     running: Running | None = None,
 ) -> CellRun:
-    """`hil run folder/experiment.yaml --summary-json folder/summary.json [artefacts]` in a new
+    """`hil run folder/experiment.yaml --json folder/summary.json [artefacts]` in a new
     process group that dies with this thread; SIGTERM after `timeout_s`, SIGKILL after the
     grace."""
     folder.mkdir(parents=True, exist_ok=True)
     (folder / EXPERIMENT).write_text(yaml.safe_dump(experiment, sort_keys=False))
     (folder / SUMMARY).unlink(missing_ok=True)
     command = [sys.executable, "-m", "hil.sweep.child", str(os.getpid()), "run", EXPERIMENT]
-    command += ["--summary-json", SUMMARY]
+    command += ["--json", SUMMARY]
     for name in keep:
         option, file_name = ARTEFACTS[name]
         command += [option, file_name]

@@ -1,4 +1,4 @@
-"""The sweep's results: one row per finished cell (its inputs, then `hil run --summary-json`'s
+"""The sweep's results: one row per finished cell (its inputs, then `hil run --json`'s
 figures), written as DIR/results.csv and DIR/results.parquet after every cell, each by a rename
 so that a reader, or a Ctrl-C, never meets half a file."""
 

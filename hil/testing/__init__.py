@@ -6,7 +6,7 @@
         bus = rig.open_bus("can0")                          # a python-can bus that reaches it
         ...                                                 # your controller's frames
         print(rig.truth().joint_position_rad)               # live ground truth
-    assert not rig.summary["fell"]                          # the final summary (as --summary-json)
+    assert not rig.summary["fell"]                          # the final summary (as --json)
 
 The `hil_rig` pytest fixture (`hil.testing.plugin`, registered through the `pytest11` entry
 point) yields the same object; `@pytest.mark.hil_rig(bus="udp_multicast", duration_s=5)` sets

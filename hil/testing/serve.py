@@ -90,7 +90,7 @@ class ServedRig:
         """The ready file's document (`hil rig --ready-file`): buses, motors, sensors."""
         self.report: RigReport | None = None
         self.summary: dict[str, Any] = {}
-        """After the block: the `--summary-json` document (why it ended, fell, counters)."""
+        """After the block: the `--json` document (why it ended, fell, counters)."""
         self._tap: _TruthTap | None = None
         self._opened: list[can.BusABC] = []
         self._serving: _Serving | None = None

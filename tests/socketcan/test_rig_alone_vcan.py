@@ -74,7 +74,7 @@ def test_the_external_example_holds_the_walker_against_hil_rig_on_vcan(tmp_path:
     ready, summary = tmp_path / "rig.json", tmp_path / "summary.json"
     rig = _start(
         *HIL, "rig", str(_experiment(tmp_path)), *ON_VCAN, *SLOW, "--duration", "30",
-        "--hold-s", "30", "--ready-file", str(ready), "--summary-json", str(summary),
+        "--hold-s", "30", "--ready-file", str(ready), "--json", str(summary),
     )  # fmt: skip
     example: subprocess.Popen[str] | None = None
     try:
