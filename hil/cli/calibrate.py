@@ -2,9 +2,8 @@
 calibration file the wiring can point a joint at."""
 
 import contextlib
-import json
+import logging
 import math
-import sys
 from pathlib import Path
 
 import click
@@ -23,10 +22,14 @@ from hil.calibration.sweep import (
 )
 from hil.calibration.text_report import report_text, summary
 from hil.cli.motors import resolve_motor
+from hil.cli.options import JsonSummary, json_option
+from hil.cli.progress import progress_bar, status
 from motor_models.catalog import default_catalog
 from motor_models.errors import ConfigError
 from motor_models.frames import STANDARD_ID_MAX
 from motor_models.spec import MotorSpec, load_motor_spec
+
+logger = logging.getLogger(__name__)
 
 
 @click.command("calibrate")
@@ -50,7 +53,7 @@ from motor_models.spec import MotorSpec, load_motor_spec
     type=click.Path(dir_okay=False, path_type=Path),
     help="The one-page text report [default: OUTPUT with .report.txt for its suffix].",
 )
-@click.option("--json", "as_json", is_flag=True, help="A machine-readable summary on stdout.")
+@json_option("every fitted parameter with its interval and datasheet figure, the files")
 @click.option("--can-id", type=int, default=1, show_default=True)
 @click.option("--serial", default="bench-unit", show_default=True, help="Unit serial number.")
 @click.option(
@@ -125,7 +128,7 @@ def calibrate_command(
     output: Path,
     plot_path: Path | None,
     report_path: Path | None,
-    as_json: bool,
+    json_path: Path | None,
     can_id: int,
     serial: str,
     torque_range_nm: float | None,
@@ -144,6 +147,7 @@ def calibrate_command(
     catalog name or a motor-spec file. Aborts (exit 1, no file) on a fault or a silent driver."""
     outputs = Outputs(output, report_path or output.with_suffix(".report.txt"), plot_path)
     outputs.check(("--output", "--report", "--plot"))
+    out = JsonSummary(json_path)
     _check_numbers(can_id, n_speeds, torque_range_nm, max_speed_rad_s)
     datasheet = resolve_motor(motor, default_catalog())
     if torque_range_nm is None:
@@ -158,10 +162,9 @@ def calibrate_command(
         unit = load_motor_spec(bench_motor) if bench_motor else spread_unit(datasheet, spread_seed)
         settings = _bench_settings(bench_settings_path, bench_ideal, spread_seed)
         settings.check_reads(_largest_unit_limit_nm(datasheet), torque_range_nm)
-    click.echo(
+    status(
         f"driver MIT torque range for calibration: ±{torque_range_nm:g} N·m"
-        + (" (configure the driver to it)" if hardware else ""),
-        err=True,
+        + (" (configure the driver to it)" if hardware else "")
     )
     with contextlib.ExitStack() as stack:
         if unit is None or settings is None:
@@ -172,8 +175,8 @@ def calibrate_command(
             )
             _, client = stack.enter_context(emulated)
             kind = "ideal" if bench_ideal else "realistic"
-            click.echo(f"emulated {kind} bench: {unit.name} with a hidden envelope", err=True)
-        with click.progressbar(length=plan_length(plan), label="sweeping", file=sys.stderr) as bar:
+            logger.info("emulated %s bench: %s with a hidden envelope", kind, unit.name)
+        with progress_bar(plan_length(plan), "sweeping") as bar:
             shown = [0]
 
             def progress(done: int, total: int) -> None:
@@ -182,13 +185,11 @@ def calibrate_command(
 
             record = None if settings is None else settings.as_record()
             report = calibrate(datasheet, client, plan, serial, outputs, record, progress)
-    if as_json:
-        click.echo(json.dumps(summary(report), indent=2))
-        return
-    click.echo(report_text(report), nl=False)
+    out.text(report_text(report).rstrip("\n"))
     for path in (outputs.path, outputs.report, outputs.plot):
         if path is not None:
-            click.echo(f"wrote {path}")
+            out.wrote(path)
+    out.write(summary(report))
 
 
 def _bench_settings(path: Path | None, ideal: bool, seed: int) -> BenchSettings:

@@ -3,17 +3,20 @@ endpoints (default: the controller's and the rig's on this host) and never touch
 `hil telemetry repair`: a recording or CAN log cut by a kill, made complete; `check`: every
 message of a recording decoded as an outside tool decodes it."""
 
-import sys
+import logging
 import time
 from pathlib import Path
 
 import click
 
+from hil.cli.progress import status
 from hil.histogram import summary_us
 from hil.telemetry.config import SessionMode, check_endpoint, open_session
 from hil.telemetry.record import read_recording, record
 from hil.telemetry.schema import to_json_values
 from hil.telemetry.subscribe import Subscription
+
+logger = logging.getLogger(__name__)
 
 
 def _endpoints(
@@ -38,8 +41,9 @@ _connect = click.option(
     "endpoints when it starts.",
 )
 _key = click.option("--key", default="hil/**", show_default=True, help="Key expression to follow.")
-_mode = click.option(
-    "--mode",
+_mode = click.option(  # not --mode: that is a run's lockstep or realtime, in run, rig, controller
+    "--zenoh-mode",
+    "mode",
     type=click.Choice(["peer", "client"]),
     default="peer",
     show_default=True,
@@ -65,7 +69,7 @@ def telemetry() -> None:
 
 def _subscribed(key: str, connect: tuple[str, ...]) -> None:
     """Say on stderr that the subscription is declared (a script can wait for the line)."""
-    click.echo(f"subscribed to {key} via {', '.join(connect)}", err=True)
+    status(f"subscribed to {key} via {', '.join(connect)}")
 
 
 def _session_mode(mode: str) -> SessionMode:
@@ -188,7 +192,7 @@ def plot(path: Path, out_dir: Path) -> None:
 
     recording = read_recording(path)
     if not recording.complete:
-        click.echo(f"{path}: cut short; plotting its complete chunks", err=True)
+        logger.warning("%s: cut short; plotting its complete chunks", path)
     for written in plot_recording(recording, out_dir):
         click.echo(f"wrote {written}")
 
@@ -197,8 +201,9 @@ def plot(path: Path, out_dir: Path) -> None:
 @click.argument("path", type=click.Path(exists=True, dir_okay=False, path_type=Path))
 def check(path: Path) -> None:
     """Open a recording as an outside tool does (the mcap package's seeking reader) and decode
-    every message: JSON against its channel's JSON Schema, protobuf (foxglove.Log) with its
-    schema's message type. One line a channel; exit 1 when a message does not decode."""
+    every message: JSON against its channel's JSON Schema, protobuf (the Foxglove channels:
+    Log, FrameTransforms, SceneUpdate) with its schema's message type. One line a channel;
+    exit 1 when a message does not decode."""
     from hil.telemetry.check import check_recording
 
     checks = check_recording(path)
@@ -275,53 +280,40 @@ def live(
     port: int,
 ) -> None:
     """A live view: a Foxglove WebSocket server (foxglove-sdk) forwarding every key as a JSON
-    channel, and the events also as foxglove.Log (Log panel), at the run's clock; open
-    Foxglove, "Open connection", ws://localhost:PORT."""
+    channel, the events also as foxglove.Log (Log panel) and the robot's frames and shapes
+    (3D panel: truth and estimate), at the run's clock; open Foxglove, "Open connection",
+    ws://localhost:PORT."""
     import foxglove
-    from foxglove.channels import LogChannel
 
-    from hil.telemetry.foxglove_log import LOG_TOPIC_SUFFIX, event_log, run_time_ns
-    from hil.telemetry.schema import EVENTS, json_schema
+    from hil.telemetry.foxglove_live import LiveView
 
     subscription = Subscription(list(connect), key, mode=_session_mode(mode), run_id=run_id)
-
     _subscribed(key, connect)
     server = foxglove.start_server(name="qp-hil", port=port)
-    click.echo(f"Foxglove WebSocket server on ws://127.0.0.1:{server.port}", err=True)
-    channels: dict[str, foxglove.Channel] = {}
-    log_channels: dict[str, LogChannel] = {}
-    forwarded = 0
+    logger.info("Foxglove WebSocket server on ws://127.0.0.1:%d", server.port)
+    view = LiveView()
     end = _until(duration_s)
     try:
         while time.monotonic() < end:
             arrival = subscription.receive(0.1)
             if arrival is None:
+                view.resend_scenes()
                 continue
-            message, log_time = arrival.message, run_time_ns(arrival.message)
-            channel = channels.get(arrival.key)
-            if channel is None:
-                schema = json_schema(message.type)
-                channel = foxglove.Channel(arrival.key, schema=schema, message_encoding="json")
-                channels[arrival.key] = channel
-            channel.log(to_json_values(message), log_time=log_time)
-            if message.type is EVENTS:
-                topic = arrival.key + LOG_TOPIC_SUFFIX
-                log_channel = log_channels.setdefault(topic, LogChannel(topic))
-                log_channel.log(event_log(message, arrival.key), log_time=log_time)
-            forwarded += 1
+            if view.needs_run_info:
+                view.use_run_info(subscription.run_info())
+            view.forward(arrival)
     except KeyboardInterrupt:
         pass
     finally:
         server.stop()
-        click.echo(f"forwarded {forwarded} messages on {len(channels)} channels")
+        click.echo(f"forwarded {view.forwarded} messages on {len(view.channels)} channels")
         _report_problems(subscription)
         subscription.close()
 
 
 def _report_problems(subscription: Subscription) -> None:
     for problem in subscription.problems:
-        click.echo(f"skipped undecodable messages: {problem}", err=True)
-    sys.stderr.flush()
+        logger.warning("skipped undecodable messages: %s", problem)
 
 
 @telemetry.command()
@@ -336,10 +328,10 @@ def _report_problems(subscription: Subscription) -> None:
 @_duration
 def router(listen: tuple[str, ...], duration_s: float | None) -> None:
     """A Zenoh router for telemetry: the nodes connect to it (`telemetry.connect` in the
-    experiment) and so do subscribers in client mode (`--mode client --connect ENDPOINT`), on
+    experiment) and so do subscribers in client mode (`--zenoh-mode client --connect ENDPOINT`), on
     this host or others. Runs until Ctrl-C, SIGTERM or --duration."""
     session = open_session(list(listen), [], "router")
-    click.echo(f"router listening on {', '.join(listen)}", err=True)
+    status(f"router listening on {', '.join(listen)}")
     end = _until(duration_s)
     try:
         while (remaining := end - time.monotonic()) > 0:
