@@ -281,17 +281,23 @@ def test_echo_stats_and_live_view_follow_a_run() -> None:
         "stats": _subscriber("stats", experiment, "--duration", "600"),
         "live": _subscriber("live", experiment, "--port", port, "--duration", "600"),
     }
-    for follower in followers.values():  # each has started and declared its subscription
-        await_line(follower, "subscribed to ", timeout_s=120.0)
-    truth = "hil/rabbit/ground_truth/configuration/foxglove."
-    client = FoxgloveClient(port, (f"{truth}FrameTransforms", f"{truth}SceneUpdate"), 300.0)
-    # their output is read while the run goes on: a full pipe would stall a follower
-    readers = {name: Reader(p) for name, p in followers.items()}
-    assert HilSession(experiment).run().ok
-    client.thread.join(300.0)
-    for follower in followers.values():  # the run is over: Ctrl-C, and each prints its end
-        follower.send_signal(signal.SIGINT)
-    out = {name: reader.text(timeout_s=60) for name, reader in readers.items()}
+    try:
+        for follower in followers.values():  # each has started and declared its subscription
+            await_line(follower, "subscribed to ", timeout_s=120.0)
+        truth = "hil/rabbit/ground_truth/configuration/foxglove."
+        client = FoxgloveClient(port, (f"{truth}FrameTransforms", f"{truth}SceneUpdate"), 300.0)
+        # their output is read while the run goes on: a full pipe would stall a follower
+        readers = {name: Reader(p) for name, p in followers.items()}
+        assert HilSession(experiment).run().ok
+        client.thread.join(300.0)
+        for follower in followers.values():  # the run is over: Ctrl-C, and each prints its end
+            follower.send_signal(signal.SIGINT)
+        out = {name: reader.text(timeout_s=60) for name, reader in readers.items()}
+    finally:  # a failed step leaves no follower behind
+        for follower in followers.values():
+            if follower.poll() is None:
+                follower.kill()
+            follower.wait()
     gait_lines = [line for line in out["echo"].splitlines() if line.startswith("hil/rabbit/gait")]
     assert len(gait_lines) > 1000 and "'stance':" in gait_lines[-1]
     assert all("/joints/" not in line for line in out["echo"].splitlines())
