@@ -177,14 +177,10 @@ def calibrate_command(
             kind = "ideal" if bench_ideal else "realistic"
             logger.info("emulated %s bench: %s with a hidden envelope", kind, unit.name)
         with progress_bar(plan_length(plan), "sweeping") as bar:
-            shown = [0]
-
-            def progress(done: int, total: int) -> None:
-                bar.update(done - shown[0])
-                shown[0] = done
-
             record = None if settings is None else settings.as_record()
-            report = calibrate(datasheet, client, plan, serial, outputs, record, progress)
+            report = calibrate(
+                datasheet, client, plan, serial, outputs, record, lambda done, _: bar.to(done)
+            )
     out.text(report_text(report).rstrip("\n"))
     for path in (outputs.path, outputs.report, outputs.plot):
         if path is not None:

@@ -138,12 +138,6 @@ def controller(
     n = n_ticks(experiment)
     started = time.perf_counter()
     with progress_bar(n, "running") as bar:
-        shown = [0]
-
-        def beat(tick: int) -> None:
-            bar.update(tick - shown[0])
-            shown[0] = tick
-
         alone = run_alone(
             "controller",
             experiment,
@@ -151,7 +145,7 @@ def controller(
             threading.Event(),
             run_id,
             str(can_log) if can_log else None,
-            beat,
+            bar.to,
         )
     report = alone.report
     errors: dict[str, NodeError] = {} if report.error is None else {"controller": report.error}

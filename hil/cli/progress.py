@@ -15,7 +15,7 @@ PLAIN_STEPS = 10
 """Lines a plain progress writes: `label: 10%`, ... `label: 100%`."""
 
 
-class Progress(Protocol):
+class _Bar(Protocol):
     def update(self, n_steps: int) -> None: ...
 
 
@@ -37,16 +37,29 @@ class _NoProgress:
         pass
 
 
+class Progress:
+    """A bar moved to absolute positions, as every caller counts them (ticks, speeds, percent)."""
+
+    def __init__(self, bar: _Bar) -> None:
+        self._bar, self.done = bar, 0
+
+    def to(self, done: int) -> None:
+        """Advance the bar to `done` of its length (a position not past the last: nothing)."""
+        if done > self.done:
+            self._bar.update(done - self.done)
+            self.done = done
+
+
 @contextmanager
 def progress_bar(length: int, label: str) -> Iterator[Progress]:
-    """`length` steps of `label`, advanced with `update(n_steps)`."""
+    """`length` steps of `label`, advanced with `to(done)`."""
     if quiet():
-        yield _NoProgress()
+        yield Progress(_NoProgress())
     elif sys.stderr.isatty():
         with click.progressbar(length=length, label=label, file=sys.stderr) as bar:
-            yield bar
+            yield Progress(bar)
     else:
-        yield _PlainProgress(length, label)
+        yield Progress(_PlainProgress(length, label))
 
 
 def status(text: str) -> None:

@@ -97,13 +97,9 @@ def run(
         endpoints = " ".join(f"--connect {e}" for e in telemetry.listen.values())
         status(f"telemetry: hil telemetry echo {endpoints}")
     with progress_bar(100, "running") as bar:
-        shown = [0]
 
         def progress(tick: int, n_ticks: int) -> None:
-            step = int(100 * tick / n_ticks) - shown[0]
-            if step > 0:
-                bar.update(step)
-                shown[0] += step
+            bar.to(int(100 * tick / n_ticks))
 
         session.progress = progress
         result = session.run()

@@ -111,18 +111,15 @@ def walk(
     out = JsonSummary(json_path)
     robot = load_wiring(wiring or DEFAULT_WIRING)
     with progress_bar(100, "simulating") as bar:
-        last = [0]
 
         def progress(fraction: float) -> None:
-            step = int(fraction * 100) - last[0]
-            bar.update(step)
-            last[0] += step
+            bar.to(int(fraction * 100))
 
         # the simulator, imported here only: a spawned node re-imports the CLI (its main module)
         from hil.rig.direct import run_direct
 
         log = run_direct(robot.description, robot, config, progress=progress)
-        bar.update(100 - last[0])
+        bar.to(100)
     for line in summary_lines(log):
         out.text(line)
     out.write(walk_document(log))
