@@ -65,18 +65,22 @@ def _ended(pid: int) -> bool:
     return stat.rsplit(")", 1)[1].split()[0] == "Z"
 
 
-def _group_members(pgid: int) -> list[str]:
+def _group_members(session_id: int) -> list[str]:
+    """The session's processes still running ("pid state args"); a zombie has ended, and
+    reaping it is init's job, which a busy host's init may do late."""
     listing = subprocess.run(
-        ["ps", "-o", "pid=,args=", "-g", str(pgid)], capture_output=True, text=True
+        ["ps", "-o", "pid=,stat=,args=", "-g", str(session_id)], capture_output=True, text=True
     )
-    return [line.strip() for line in listing.stdout.splitlines() if line.strip()]
+    rows = [line.split(None, 2) for line in listing.stdout.splitlines() if line.strip()]
+    return [" ".join(row)[:120] for row in rows if not row[1].startswith("Z")]
 
 
-def _wait_until(condition: object, timeout_s: float, what: str) -> None:
+def _wait_until(condition: object, timeout_s: float, what: object) -> None:
+    """`what`: a description, or a callable giving one (called on failure)."""
     deadline = time.monotonic() + timeout_s
     while not condition():  # type: ignore[operator]
         if time.monotonic() > deadline:
-            pytest.fail(f"waited {timeout_s:g} s for {what}")
+            pytest.fail(f"waited {timeout_s:g} s for {what() if callable(what) else what}")
         time.sleep(0.05)
 
 
@@ -91,7 +95,11 @@ def test_a_launcher_killed_with_sigkill_leaves_no_process_and_a_finished_recordi
         assert len(_group_members(run.pid)) >= 4, _group_members(run.pid)  # launcher + 3
         os.kill(run.pid, signal.SIGKILL)  # the launcher only, as an OOM killer would
         run.wait(timeout=10)
-        _wait_until(lambda: not _group_members(run.pid), 30, "the nodes and the recorder to end")
+        _wait_until(
+            lambda: not _group_members(run.pid),
+            30,
+            lambda: f"the nodes and the recorder to end; left: {_group_members(run.pid)}",
+        )
     finally:
         if _group_members(run.pid):
             os.killpg(run.pid, signal.SIGKILL)

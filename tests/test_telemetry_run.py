@@ -30,7 +30,7 @@ from hil.runtime.launch import HilSession
 from hil.telemetry.config import TelemetryConfig, open_session
 from hil.telemetry.publisher import TelemetryPublisher
 from hil.telemetry.record import read_recording
-from hil.telemetry.schema import JOINTS
+from hil.telemetry.schema import JOINTS, encode
 from hil.telemetry.subscribe import Subscription
 
 PER_TICK_KEYS = (
@@ -215,6 +215,48 @@ def test_undecodable_payloads_are_counted_and_reported_once_per_key() -> None:
         account = subscription.accounts[key]
         assert account.bad == 3 and account.count == 0
         assert len(subscription.problems) == 1 and "schema version 9" in subscription.problems[0]
+    finally:
+        subscription.close()
+        publisher.close()  # type: ignore[no-untyped-call]
+
+
+def test_a_drain_ends_with_the_messages_queued_when_it_began() -> None:
+    """A consumer slower than its publishers (a recorder on a busy host) still gets back to its
+    loop, and sees its stop: what arrives during a drain is left for the next one."""
+    port = _free_port()
+    publisher = open_session([f"tcp/127.0.0.1:{port}"], [])
+    subscription = Subscription([f"tcp/127.0.0.1:{port}"])
+    try:
+        pub = publisher.declare_publisher("hil/test/joints/command")
+        deadline = time.monotonic() + 10
+        while not pub.matching_status.matching:  # type: ignore[attr-defined]
+            assert time.monotonic() < deadline
+            time.sleep(0.01)
+        values = {f.name: np.zeros(2) for f in JOINTS.fields}
+        sequence = iter(range(1000))
+
+        def publish() -> None:
+            pub.put(encode(JOINTS, next(sequence), time.time_ns(), 0.0, values))
+
+        for _ in range(5):
+            publish()
+        first = subscription.receive(5.0)  # one taken; the other four arrive with it
+        assert first is not None and first.message.sequence == 0
+        while subscription.accounts["hil/test/joints/command"].count + subscription.queued() < 5:
+            assert time.monotonic() < deadline
+            time.sleep(0.01)
+        drained = []
+        for arrival in subscription.drain():
+            drained.append(arrival.message.sequence)
+            assert len(drained) <= 4, drained
+            queued = subscription.queued()
+            publish()  # a publisher faster than this consumer: one more per message taken
+            while subscription.queued() == queued:  # it has arrived, during the drain
+                assert time.monotonic() < deadline
+                time.sleep(0.001)
+        assert drained == [1, 2, 3, 4]
+        later = subscription.receive(5.0)
+        assert later is not None and later.message.sequence == 5  # nothing was lost
     finally:
         subscription.close()
         publisher.close()  # type: ignore[no-untyped-call]

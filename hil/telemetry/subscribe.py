@@ -99,13 +99,15 @@ class Subscription:
                 return arrival
         return None
 
+    def queued(self) -> int:
+        """Samples received and not yet handed out (decodable or not)."""
+        return self._queue.qsize()
+
     def drain(self) -> Iterator[Arrival]:
-        """Every message queued now."""
-        while True:
-            try:
-                arrival_ns, sample = self._queue.get_nowait()
-            except queue.Empty:
-                return
+        """Every message queued now, and none that arrives meanwhile: a reader slower than its
+        publishers still gets back to its loop (and sees its stop) after each batch."""
+        for _ in range(self.queued()):
+            arrival_ns, sample = self._queue.get_nowait()
             arrival = self._account(arrival_ns, sample)
             if arrival is not None:
                 yield arrival
