@@ -42,6 +42,14 @@ def motor_torque_nm(frame: JointFrame, joint_torque_nm: float) -> float:
     return frame.direction * joint_torque_nm
 
 
+def motor_torque_bounds_nm(
+    frame: JointFrame, joint_bounds_nm: tuple[float, float]
+) -> tuple[float, float]:
+    """Joint torque bounds [lower, upper] on the motor's side (swapped and negated for d = −1)."""
+    lower, upper = joint_bounds_nm
+    return (lower, upper) if frame.direction > 0 else (-upper, -lower)
+
+
 def joint_torque_nm(frame: JointFrame, motor_torque_nm: float) -> float:
     return frame.direction * motor_torque_nm
 

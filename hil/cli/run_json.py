@@ -44,7 +44,8 @@ def run_document(result: HilResult, run_id: str) -> dict[str, Any]:
             for b in controller.buses.values()
         )
     if rig is not None:
-        document["torque_clipped"] = sum(d.total("clipped") for d in rig.drivers)
+        for counter in ("clipped", "clipped_speed_changed", "clipped_over_envelope"):
+            document[f"torque_{counter}"] = sum(d.total(counter) for d in rig.drivers)
         document["driver_timeouts"] = sum(d.total("timeouts") for d in rig.drivers)
     document["simulated_s"] = walk.duration_s
     document["wall_s"] = round(result.wall_s, 3)

@@ -180,7 +180,9 @@ def rig_rows(result: HilResult) -> list[tuple[str, str]]:
         (
             "drivers",
             f"commands {total('commands')}, malformed {total('malformed')}, "
-            f"torque clipped {total('clipped')} times, timeouts {total('timeouts')}, "
+            f"torque clipped {total('clipped')} times ({total('clipped_speed_changed')} speed "
+            f"changed since the reply, {total('clipped_over_envelope')} over the envelope), "
+            f"timeouts {total('timeouts')}, "
             f"faults {total('faults')}",
         )
     ]

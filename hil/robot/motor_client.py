@@ -11,6 +11,8 @@ import dataclasses
 import math
 from dataclasses import dataclass
 
+import numpy as np
+
 from hil.config.wiring import WiredJoint
 from motor_models.errors import ConfigError, HilError, ProtocolError
 from motor_models.frames import CanFrame, FrameLike
@@ -18,6 +20,7 @@ from motor_models.joint_frame import (
     joint_position_rad,
     joint_torque_nm,
     joint_velocity_rad_s,
+    motor_torque_bounds_nm,
     motor_torque_nm,
 )
 from motor_models.protocols import odrive
@@ -62,15 +65,16 @@ class MitClient:
     def disable_frames(self) -> list[CanFrame]:
         return [CanFrame(self.joint.can_id, MitSpecial.EXIT_MOTOR_MODE.frame_data)]
 
-    def torque_frames(self, tau_joint_nm: float) -> list[CanFrame]:
-        """A pure feed-forward torque command (kp = kd = 0), answered by one state reply."""
-        return [self._torque_frame(_finite(self.joint, tau_joint_nm))]
-
-    def _torque_frame(self, tau_joint_nm: float) -> CanFrame:
-        tau_motor = motor_torque_nm(self.joint, tau_joint_nm)
-        return CanFrame(
-            self.joint.can_id, self.codec.encode_command(MitCommand(torque_nm=tau_motor))
-        )
+    def torque_frames(
+        self, tau_joint_nm: float, bounds_nm: tuple[float, float] | None = None
+    ) -> list[CanFrame]:
+        """A pure feed-forward torque command (kp = kd = 0), answered by one state reply.
+        `bounds_nm`: the joint torque bounds the command was solved under; a command at one is
+        sent as the torque field's code inside it, so the driver has nothing to clip."""
+        tau_motor = motor_torque_nm(self.joint, _finite(self.joint, tau_joint_nm))
+        bounds = None if bounds_nm is None else motor_torque_bounds_nm(self.joint, bounds_nm)
+        command = MitCommand(torque_nm=tau_motor)
+        return [CanFrame(self.joint.can_id, self.codec.encode_command(command, bounds))]
 
     def answers_tick(self, frame: FrameLike) -> bool:
         """Every reply answers the command that asked for it."""
@@ -146,12 +150,31 @@ class OdriveClient:
             )
         ]
 
-    def torque_frames(self, tau_joint_nm: float) -> list[CanFrame]:
-        tau_motor = motor_torque_nm(self.joint, _finite(self.joint, tau_joint_nm)) / self._gear
+    def torque_frames(
+        self, tau_joint_nm: float, bounds_nm: tuple[float, float] | None = None
+    ) -> list[CanFrame]:
+        """Set_Input_Torque and this tick's encoder request. `bounds_nm`: as for MIT mode; the
+        float32 field can round a command at a bound past it by ~1e-7 of its value."""
+        tau_joint = motor_torque_nm(self.joint, _finite(self.joint, tau_joint_nm))
+        tau_motor = tau_joint / self._gear
+        if bounds_nm is not None:
+            bounds = motor_torque_bounds_nm(self.joint, bounds_nm)
+            tau_motor = self._float32_within(tau_motor, bounds)
         return [
             odrive.encode(self.joint.can_id, Cmd.SET_INPUT_TORQUE, Input_Torque=tau_motor),
             self._request(),
         ]
+
+    def _float32_within(self, tau_motor_nm: float, shaft_bounds_nm: tuple[float, float]) -> float:
+        """The float32 nearest τ whose output-shaft torque (× gear, as the driver computes it)
+        lies in the bounds, where one does within one float32 step."""
+        lower, upper = shaft_bounds_nm
+        value = np.float32(tau_motor_nm)
+        if self._gear * float(value) < lower:
+            value = np.nextafter(value, np.float32(np.inf))
+        elif self._gear * float(value) > upper:
+            value = np.nextafter(value, np.float32(-np.inf))
+        return float(value)
 
     def accepts(self, frame: FrameLike) -> bool:
         node, cmd = odrive.split_id(frame.arbitration_id)

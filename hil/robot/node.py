@@ -296,10 +296,11 @@ class ControllerNode:
             self.health.reenabled(time_s, client.joint.joint)
         outgoing = _outgoing(again, lambda c: c.enable_frames())
         self._last_tau = tau
+        bounds = zip(walk.torque_lower_nm.tolist(), walk.torque_upper_nm.tolist(), strict=True)
         outgoing += [
             (c.joint.bus, frame)
-            for c, t in zip(clients, tau, strict=True)
-            for frame in c.torque_frames(float(t))
+            for c, t, bound in zip(clients, tau.tolist(), bounds, strict=True)
+            for frame in c.torque_frames(t, bound)
         ]
         return outgoing
 

@@ -30,6 +30,8 @@ FIGURES = (
     "rms_swing_foot_z",
     "steps",
     "torque_clipped",
+    "torque_clipped_speed_changed",
+    "torque_clipped_over_envelope",
     "driver_timeouts",
     "frames_sent",
     "frames_received",

@@ -37,7 +37,13 @@ class DriverCounters:
     """Well-formed requests the driver refuses (unsupported mode, closed loop while in error)."""
     commands: int = 0
     clipped: int = 0
-    """Steps whose law torque had to be limited (protocol range or envelope)."""
+    """Steps whose law torque had to be limited (protocol range or envelope); the sum of:"""
+    clipped_speed_changed: int = 0
+    """... a torque inside the bounds at the speed the last reply carried (what the controller
+    measured, to the field's resolution), outside them at the speed now."""
+    clipped_over_envelope: int = 0
+    """... a torque outside the bounds already at the speed of the last reply (or the winding's
+    derating, which the controller does not see)."""
     timeouts: int = 0
     faults: int = 0
     replies: int = 0
@@ -65,6 +71,8 @@ class DriverFirmware(ABC):
         self._envelope = TorqueEnvelope([spec.envelope])
         self._timeout_s = spec.protocol.command_timeout_ms / 1000.0
         self._last_command_s = 0.0
+        self.reported_velocity_rad_s: float | None = None
+        """The speed the last reply carried, as its field decodes (a reply's encoder sets it)."""
 
     # --- the interface -------------------------------------------------------------------
     def step(
@@ -164,4 +172,17 @@ class DriverFirmware(ABC):
         limited = min(max(law_nm, lower), upper)
         if abs(limited - law_nm) > _CLIP_TOLERANCE_NM:
             self.counters.clipped += 1
+            if self._inside_at_reported_speed(law_nm, measured):
+                self.counters.clipped_speed_changed += 1
+            else:
+                self.counters.clipped_over_envelope += 1
         return limited
+
+    def _inside_at_reported_speed(self, law_nm: float, measured: JointMeasurement) -> bool:
+        if self.reported_velocity_rad_s is None:
+            return False
+        then = JointMeasurement(
+            measured.position_rad, self.reported_velocity_rad_s, measured.temperature_c
+        )
+        lower, upper = self.torque_bounds_nm(then)
+        return lower - _CLIP_TOLERANCE_NM <= law_nm <= upper + _CLIP_TOLERANCE_NM

@@ -102,4 +102,6 @@ class MitFirmware(DriverFirmware):
             error,
         )
         frame = CanFrame(self.master_id, self.codec.encode_reply(reply))
+        velocity = self.codec.velocity
+        self.reported_velocity_rad_s = velocity.decode(velocity.encode(measured.velocity_rad_s))
         return [frame] * len(due)

@@ -14,6 +14,8 @@
 
 import math
 
+import numpy as np
+
 from motor_models.errors import ProtocolError
 from motor_models.firmware.base import DriverFirmware, JointMeasurement
 from motor_models.frames import CanFrame, FrameLike
@@ -126,6 +128,8 @@ class OdriveFirmware(DriverFirmware):
 
     def _encoder_frame(self, measured: JointMeasurement) -> CanFrame:
         gear = self.spec.gear_ratio
+        turns_s = float(np.float32(measured.velocity_rad_s * gear / _TURN_RAD))  # as sent
+        self.reported_velocity_rad_s = turns_s * _TURN_RAD / gear
         return odrive.encode(
             self.node_id,
             Cmd.GET_ENCODER_ESTIMATES,

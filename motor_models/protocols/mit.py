@@ -97,12 +97,19 @@ class MitCodec:
             CUBEMARS_REPLY_LENGTH if ranges.reply_format == "cubemars8" else KATZ_REPLY_LENGTH
         )
 
-    def encode_command(self, command: MitCommand) -> bytes:
+    def encode_command(
+        self, command: MitCommand, torque_bounds_nm: tuple[float, float] | None = None
+    ) -> bytes:
+        """`torque_bounds_nm`: where the torque's code would decode outside them, the next code
+        in (`Quantizer.encode_within`), so that a command at a bound arrives inside it."""
         p = self.position.encode(command.position_rad)
         v = self.velocity.encode(command.velocity_rad_s)
         kp = self.kp.encode(command.kp_nm_per_rad)
         kd = self.kd.encode(command.kd_nm_s_per_rad)
-        t = self.torque.encode(command.torque_nm)
+        if torque_bounds_nm is None:
+            t = self.torque.encode(command.torque_nm)
+        else:
+            t = self.torque.encode_within(command.torque_nm, *torque_bounds_nm)
         return bytes(
             (
                 p >> 8,

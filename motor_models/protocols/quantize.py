@@ -56,3 +56,15 @@ class Quantizer:
 
     def decode(self, code: int) -> float:
         return float(_F32(code) * self._span / self._max_code + self._lo)
+
+    def encode_within(self, x: float, lower: float, upper: float) -> int:
+        """The code of x, moved by one code where its value falls outside [lower, upper]:
+        truncation puts a negative x at the bound one step below it (−90 N·m is sent as
+        −90.04), which the receiver would then clip. Bounds closer than one step keep x's code."""
+        code = self.encode(x)
+        if self.decode(code) < lower and code < self.max_code:
+            if self.decode(code + 1) <= upper:
+                return code + 1
+        elif self.decode(code) > upper and code > 0 and self.decode(code - 1) >= lower:
+            return code - 1
+        return code
