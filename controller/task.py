@@ -121,8 +121,10 @@ class OutputQpController:
         envelope: TorqueEnvelope,
         settings: QpSettings,
         backend: QpBackend | None = None,
+        command_latency_s: float = 0.0,
     ) -> None:
-        """`backend`: None for DAQP."""
+        """`backend`: None for DAQP. `command_latency_s`: how long after the state's
+        measurement the I/O path applies the torque (0: at once, as the direct loop does)."""
         if envelope.n_joints != robot.nu:
             raise ConfigError(f"envelope covers {envelope.n_joints} joints, robot has {robot.nu}")
         for output in rd1_outputs:
@@ -145,6 +147,7 @@ class OutputQpController:
         self._regularization = settings.torque_regularization * np.eye(robot.nu)
         self.torque_rate_weight = settings.torque_rate_weight
         self.fallback = TorqueFallback(robot.nu, settings.fallback_decay)
+        self.command_latency_s = command_latency_s
         self.n_rd1 = sum(o.dim for o in self.rd1)
         self.n_rd2 = sum(o.dim for o in self.rd2)
         self._pyramid_rows = friction_pyramid(self.contact_axes, self.friction_coefficient).shape[0]
@@ -200,7 +203,7 @@ class OutputQpController:
         grf_matrix, grf_bound = grf_rows(
             dynamics, len(contacts), self.contact_axes, self.friction_coefficient
         )
-        lower, upper = self.envelope.bounds(terms.v[self.robot.actuated_v_index])
+        lower, upper = self._torque_bounds_nm(terms, dynamics)
         return TaskTerms(
             y.jacobian @ dynamics.accel_matrix,
             y.jacobian @ dynamics.accel_offset + y.drift - target,
@@ -213,6 +216,24 @@ class OutputQpController:
             lower,
             upper,
         )
+
+    def _torque_bounds_nm(
+        self, terms: ModelTerms, dynamics: ConstrainedDynamics
+    ) -> tuple[FloatArray, FloatArray]:
+        """The envelope at the joint speeds the command will meet. With a command latency L
+        (the I/O path applies this tick's torque L later, at its driver's speed then), the
+        speeds are predicted with the torque being applied now: ω + L·(Ā τ_prev + b̄), and the
+        bounds hold at both the measured and the predicted speed (their intersection)."""
+        joints = self.robot.actuated_v_index
+        omega = terms.v[joints]
+        lower, upper = self.envelope.bounds(omega)
+        if self.command_latency_s > 0.0:
+            accel = dynamics.accel_matrix @ self.fallback.last_good + dynamics.accel_offset
+            later_lower, later_upper = self.envelope.bounds(
+                omega + self.command_latency_s * accel[joints]
+            )
+            lower, upper = np.maximum(lower, later_lower), np.minimum(upper, later_upper)
+        return lower, upper
 
     def _stacked_desired(
         self, desired: Mapping[str, Desired]

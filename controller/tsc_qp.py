@@ -31,11 +31,14 @@ class TscQp(OutputQpController):
         envelope: TorqueEnvelope,
         settings: TscSettings | None = None,
         backend: QpBackend | None = None,
+        command_latency_s: float = 0.0,
     ) -> None:
         """`settings`: None for the defaults (the walking controller's; a gain vector must have
         one gain per output row, a scalar is repeated); `backend`: None for DAQP."""
         settings = TscSettings() if settings is None else settings
-        super().__init__(robot, rd1_outputs, rd2_outputs, envelope, settings, backend)
+        super().__init__(
+            robot, rd1_outputs, rd2_outputs, envelope, settings, backend, command_latency_s
+        )
         try:
             self.kp1 = _gains(settings.kp1, self.n_rd1, "kp1")
             self.kp2 = _gains(settings.kp2, self.n_rd2, "kp2")

@@ -30,9 +30,12 @@ class WalkBrain:
         envelope: TorqueEnvelope,
         config: WalkConfig,
         max_records: int | None = None,
+        command_latency_s: float = 0.0,
     ) -> None:
         """`envelope`: the joints' torque-speed envelopes (`Wiring.joint_envelope()`);
-        `max_records`: the log's capacity in ticks (`TickRecords`; None: every tick)."""
+        `max_records`: the log's capacity in ticks (`TickRecords`; None: every tick);
+        `command_latency_s`: how long after its measurement a tick's torque is applied (the
+        QP's torque bounds then hold at the speeds predicted for that moment)."""
         self.config = config
         self.feet = dict(description.feet)
         self.robot = RobotModel(description)
@@ -44,6 +47,7 @@ class WalkBrain:
             self.feet,
             description.imu_frame,
             config.qp,
+            command_latency_s,
         )
         self.standing = True
         self._standby_q: FloatArray | None = None

@@ -53,8 +53,10 @@ class WalkingController:
         feet: Mapping[str, str],
         torso_frame: str,
         settings: ControllerSettings,
+        command_latency_s: float = 0.0,
     ) -> None:
-        """`settings`: the backend and the block of the `kind` controller are used."""
+        """`settings`: the backend and the block of the `kind` controller are used;
+        `command_latency_s`: see `OutputQpController`."""
         self.robot = robot
         self.kind = kind
         self.feet = dict(feet)
@@ -64,9 +66,9 @@ class WalkingController:
             outputs = walking_outputs(self.feet[stance], self.feet[other], torso_frame)
             backend = make_backend(settings.backend, settings.osqp, settings.proxqp)
             self.controllers[stance] = (
-                ClfQp(robot, [], outputs, envelope, settings.clf, backend)
+                ClfQp(robot, [], outputs, envelope, settings.clf, backend, command_latency_s)
                 if kind == "clf"
-                else TscQp(robot, [], outputs, envelope, settings.tsc, backend)
+                else TscQp(robot, [], outputs, envelope, settings.tsc, backend, command_latency_s)
             )
 
     def start(self, time_s: float, terms: ModelTerms, stance: str = "left") -> None:

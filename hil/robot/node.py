@@ -45,6 +45,8 @@ STOP_GRACE_S = 0.1
 """After a joint has failed, how long stop commands go on before the run ends."""
 ENABLE_RETRY_TICKS = 10
 """Before every motor is heard: how often enter-motor-mode is re-sent to the silent ones."""
+COMMAND_LATENCY_TICKS = 1
+"""A command computed from the replies of tick k is applied by the drivers from tick k + 1."""
 
 
 @dataclass(slots=True)
@@ -111,7 +113,15 @@ class ControllerNode:
         self.dt_s = config.dt_s
         self._cycles = 0
         description = wiring.description
-        self.brain = WalkBrain(description, wiring.joint_envelope(), config, NODE_RECORDS)
+        # a tick's command reaches the drivers at their next step, one tick after the replies
+        # it was computed from, as on hardware: its bounds are predicted for then
+        self.brain = WalkBrain(
+            description,
+            wiring.joint_envelope(),
+            config,
+            NODE_RECORDS,
+            COMMAND_LATENCY_TICKS * config.dt_s,
+        )
         self.clients = [make_client(joint) for joint in wiring.joints]
         self._clients_on = {
             bus: [c for c in self.clients if c.joint.bus == bus] for bus in wiring.buses
