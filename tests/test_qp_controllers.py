@@ -226,6 +226,40 @@ def test_torque_bounds_hold_when_they_bind() -> None:
     assert upper[0] == pytest.approx(90.0 * (10.0 - 6.0) / 6.0)  # 60 N·m at 6 rad/s
 
 
+def _late_torques_outside_the_envelope(latency_s: float) -> tuple[int, int]:
+    """Hung walker driven hard at 1 kHz, each torque applied one tick after the state it was
+    computed from (the HIL path): (ticks whose applied torque was outside the envelope at the
+    speed it met, ticks at a bound)."""
+    robot, outputs = hung()
+    settings = TscSettings(kp2=400.0, kd2=40.0)
+    tsc = TscQp(robot, [], outputs, RABBIT_ENVELOPE, settings, command_latency_s=latency_s)
+    desired = {"joints": constant([1.5, -1.5, 1.5, -1.5])}
+    q, v, applied = np.zeros(4), np.array([6.0, -6.0, 3.0, 8.0]), np.zeros(4)
+    outside = binding = 0
+    for _ in range(300):
+        result = tsc.compute(robot.compute(q, v), desired, [])
+        lower, upper = RABBIT_ENVELOPE.bounds(v)  # the drivers' bounds where `applied` acts
+        outside += bool(np.any(applied > upper + 1e-9) or np.any(applied < lower - 1e-9))
+        task = result.task
+        binding += bool(np.any(np.isclose(result.torque_nm, task.tau_upper_nm, atol=1e-6)))
+        qdd = pin.aba(robot.model, robot.data, q, v, robot.actuation @ applied)
+        v = v + 1e-3 * qdd
+        q = q + 1e-3 * v
+        applied = result.torque_nm  # reaches the joints one tick late
+    return outside, binding
+
+
+def test_delay_compensated_bounds_hold_at_the_speed_the_torque_meets() -> None:
+    """With the latency given, the bounds are predicted with the torque being applied (the
+    plant here is the model, so the prediction is exact): no late torque leaves the envelope.
+    Without it, the same run's late torques do."""
+    outside, binding = _late_torques_outside_the_envelope(1e-3)
+    assert binding > 50  # the envelope binds for much of the run
+    assert outside == 0
+    uncompensated, _ = _late_torques_outside_the_envelope(0.0)
+    assert uncompensated > 100
+
+
 def _simulate_hung(controller, desired, q0, v0, seconds, dt=1e-3):  # type: ignore[no-untyped-def]
     """Semi-implicit Euler on Pinocchio's ABA at 1 kHz, torque held for each step."""
     robot = controller.robot
