@@ -155,8 +155,8 @@ class OdriveClient:
     ) -> list[CanFrame]:
         """Set_Input_Torque and this tick's encoder request. `bounds_nm`: as for MIT mode; the
         float32 field can round a command at a bound past it by ~1e-7 of its value."""
-        tau_joint = motor_torque_nm(self.joint, _finite(self.joint, tau_joint_nm))
-        tau_motor = tau_joint / self._gear
+        tau_shaft = motor_torque_nm(self.joint, _finite(self.joint, tau_joint_nm))
+        tau_motor = tau_shaft / self._gear
         if bounds_nm is not None:
             bounds = motor_torque_bounds_nm(self.joint, bounds_nm)
             tau_motor = self._float32_within(tau_motor, bounds)
