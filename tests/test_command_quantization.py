@@ -66,7 +66,7 @@ def _on_the_reply_grid(driver: DriverFirmware, client: MotorClient, speed_rad_s:
     raise AssertionError(f"no fixed point of the reply's speed near {speed_rad_s}")
 
 
-MOTORS = ["AK80-9", "AK10-9", "CyberGear", "RABBIT-HD50", "ODrive-D6374"]
+MOTORS = list(CATALOG)
 
 
 @pytest.mark.parametrize("motor", MOTORS)
@@ -75,10 +75,8 @@ MOTORS = ["AK80-9", "AK10-9", "CyberGear", "RABBIT-HD50", "ODrive-D6374"]
 def test_commands_at_the_bounds_are_applied_unclipped(
     motor: str, direction: int, joint_speed_rad_s: float
 ) -> None:
-    """Client and firmware of each protocol, both wiring directions, in and past the knee: the
-    controller's bounds at the speed of the driver's reply, commanded, are never clipped."""
-    if motor not in CATALOG:
-        pytest.skip(f"{motor} not in the catalog")
+    """Every catalog motor's client and firmware, both wiring directions, in and past the knee:
+    the controller's bounds at the speed of the driver's reply, commanded, are never clipped."""
     joint = _wired(motor, direction)
     client = make_client(joint)
     driver = make_firmware(joint.motor, joint.can_id)
