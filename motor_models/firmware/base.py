@@ -71,8 +71,8 @@ class DriverFirmware(ABC):
         self._envelope = TorqueEnvelope([spec.envelope])
         self._timeout_s = spec.protocol.command_timeout_ms / 1000.0
         self._last_command_s = 0.0
-        self.reported_velocity_rad_s: float | None = None
-        """The speed the last reply carried, as its field decodes (a reply's encoder sets it)."""
+        self._reply_velocity_rad_s: float | None = None
+        """The measured speed the last reply encoded (a reply's encoder sets it)."""
 
     # --- the interface -------------------------------------------------------------------
     def step(
@@ -178,11 +178,21 @@ class DriverFirmware(ABC):
                 self.counters.clipped_over_envelope += 1
         return limited
 
+    @property
+    def reported_velocity_rad_s(self) -> float | None:
+        """The speed the last reply carried, as its field decodes (None before any reply);
+        quantized only when asked, i.e. on a clip, not on every reply."""
+        velocity = self._reply_velocity_rad_s
+        return None if velocity is None else self._as_reported(velocity)
+
+    def _as_reported(self, velocity_rad_s: float) -> float:
+        """A speed as the protocol's reply field carries it (the default: exactly)."""
+        return velocity_rad_s
+
     def _inside_at_reported_speed(self, law_nm: float, measured: JointMeasurement) -> bool:
-        if self.reported_velocity_rad_s is None:
+        reported = self.reported_velocity_rad_s
+        if reported is None:
             return False
-        then = JointMeasurement(
-            measured.position_rad, self.reported_velocity_rad_s, measured.temperature_c
-        )
+        then = JointMeasurement(measured.position_rad, reported, measured.temperature_c)
         lower, upper = self.torque_bounds_nm(then)
         return lower - _CLIP_TOLERANCE_NM <= law_nm <= upper + _CLIP_TOLERANCE_NM

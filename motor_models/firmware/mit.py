@@ -102,6 +102,9 @@ class MitFirmware(DriverFirmware):
             error,
         )
         frame = CanFrame(self.master_id, self.codec.encode_reply(reply))
-        velocity = self.codec.velocity
-        self.reported_velocity_rad_s = velocity.decode(velocity.encode(measured.velocity_rad_s))
+        self._reply_velocity_rad_s = measured.velocity_rad_s
         return [frame] * len(due)
+
+    def _as_reported(self, velocity_rad_s: float) -> float:
+        velocity = self.codec.velocity
+        return velocity.decode(velocity.encode(velocity_rad_s))

@@ -126,10 +126,14 @@ class OdriveFirmware(DriverFirmware):
             frames.append(self._encoder_frame(measured))
         return frames
 
+    def _as_reported(self, velocity_rad_s: float) -> float:
+        """Vel_Estimate is float32 turns/s."""
+        gear = self.spec.gear_ratio
+        return float(np.float32(velocity_rad_s * gear / _TURN_RAD)) * _TURN_RAD / gear
+
     def _encoder_frame(self, measured: JointMeasurement) -> CanFrame:
         gear = self.spec.gear_ratio
-        turns_s = float(np.float32(measured.velocity_rad_s * gear / _TURN_RAD))  # as sent
-        self.reported_velocity_rad_s = turns_s * _TURN_RAD / gear
+        self._reply_velocity_rad_s = measured.velocity_rad_s
         return odrive.encode(
             self.node_id,
             Cmd.GET_ENCODER_ESTIMATES,
