@@ -13,7 +13,10 @@ import subprocess
 import sys
 import threading
 import time
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
+from typing import Any
 
 import foxglove.messages as fm
 import numpy as np
@@ -198,40 +201,40 @@ def test_a_recorder_killed_hard_leaves_a_readable_file(tmp_path: Path) -> None:
     assert sequences == list(range(sequences[0], sequences[0] + len(sequences)))
 
 
-def test_undecodable_payloads_are_counted_and_reported_once_per_key() -> None:
+@contextmanager
+def _publisher_heard(key: str) -> Iterator[tuple[Any, Subscription]]:
+    """A raw Zenoh publisher on `key` and a Subscription to it, matched before yielding."""
     port = _free_port()
     publisher = open_session([f"tcp/127.0.0.1:{port}"], [])
     subscription = Subscription([f"tcp/127.0.0.1:{port}"])
     try:
-        key = "hil/test/joints/command"
         pub = publisher.declare_publisher(key)
         deadline = time.monotonic() + 10
         while not pub.matching_status.matching:  # type: ignore[attr-defined]
             assert time.monotonic() < deadline
             time.sleep(0.01)
+        yield pub, subscription
+    finally:
+        subscription.close()
+        publisher.close()  # type: ignore[no-untyped-call]
+
+
+def test_undecodable_payloads_are_counted_and_reported_once_per_key() -> None:
+    key = "hil/test/joints/command"
+    with _publisher_heard(key) as (pub, subscription):
         for payload in (b"HT\x09" + bytes(40), b"short", b"HT\x09" + bytes(40)):
             pub.put(payload)
         assert subscription.receive(1.0) is None
         account = subscription.accounts[key]
         assert account.bad == 3 and account.count == 0
         assert len(subscription.problems) == 1 and "schema version 9" in subscription.problems[0]
-    finally:
-        subscription.close()
-        publisher.close()  # type: ignore[no-untyped-call]
 
 
 def test_a_drain_ends_with_the_messages_queued_when_it_began() -> None:
     """A consumer slower than its publishers (a recorder on a busy host) still gets back to its
     loop, and sees its stop: what arrives during a drain is left for the next one."""
-    port = _free_port()
-    publisher = open_session([f"tcp/127.0.0.1:{port}"], [])
-    subscription = Subscription([f"tcp/127.0.0.1:{port}"])
-    try:
-        pub = publisher.declare_publisher("hil/test/joints/command")
+    with _publisher_heard("hil/test/joints/command") as (pub, subscription):
         deadline = time.monotonic() + 10
-        while not pub.matching_status.matching:  # type: ignore[attr-defined]
-            assert time.monotonic() < deadline
-            time.sleep(0.01)
         values = {f.name: np.zeros(2) for f in JOINTS.fields}
         sequence = iter(range(1000))
 
@@ -257,9 +260,6 @@ def test_a_drain_ends_with_the_messages_queued_when_it_began() -> None:
         assert drained == [1, 2, 3, 4]
         later = subscription.receive(5.0)
         assert later is not None and later.message.sequence == 5  # nothing was lost
-    finally:
-        subscription.close()
-        publisher.close()  # type: ignore[no-untyped-call]
 
 
 class FoxgloveClient:
