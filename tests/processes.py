@@ -8,17 +8,23 @@ import subprocess
 import sys
 import threading
 import time
+from collections.abc import Callable
+from typing import IO
+
+import pytest
 
 HIL = [sys.executable, "-c", "from hil.cli import main; main()"]
 """`hil` with this interpreter (the venv's console script may not be on PATH)."""
 TIMEOUT_S = 600.0
 
 
-def start(*args: str) -> subprocess.Popen[str]:
+def start(*args: str, output: IO[str] | None = None) -> subprocess.Popen[str]:
+    """Pipes for stdout and stderr; or both into `output`, a file, for a process nobody reads
+    while it runs (a full pipe would block it)."""
     return subprocess.Popen(
         [*args],
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
+        stdout=subprocess.PIPE if output is None else output,
+        stderr=subprocess.PIPE if output is None else subprocess.STDOUT,
         text=True,
         start_new_session=True,
         env={**os.environ, "MPLBACKEND": "Agg"},
@@ -69,3 +75,24 @@ def await_line(process: subprocess.Popen[str], start: str, timeout_s: float) -> 
             assert line, f"stderr closed before {start!r} (exit {process.poll()})"
             if line.startswith(start):
                 return
+
+
+def live_members(session_id: int) -> list[str]:
+    """The session's processes still running ("pid state args"). A zombie has ended; reaping an
+    orphan's zombie is init's job, which a busy host's (or a container's) init may do late."""
+    listing = subprocess.run(
+        ["ps", "-o", "pid=,stat=,args=", "-g", str(session_id)], capture_output=True, text=True
+    )
+    rows = [line.split(None, 2) for line in listing.stdout.splitlines() if line.strip()]
+    return [" ".join(row)[:120] for row in rows if not row[1].startswith("Z")]
+
+
+def wait_until(
+    condition: Callable[[], bool], timeout_s: float, what: str | Callable[[], str]
+) -> None:
+    """Polls `condition` every 50 ms; fails naming `what` (a callable is asked on failure)."""
+    deadline = time.monotonic() + timeout_s
+    while not condition():
+        if time.monotonic() > deadline:
+            pytest.fail(f"waited {timeout_s:g} s for {what() if callable(what) else what}")
+        time.sleep(0.05)

@@ -12,9 +12,7 @@ import random
 import signal
 import struct
 import subprocess
-import sys
 import time
-from collections.abc import Callable
 from pathlib import Path
 
 import can
@@ -23,6 +21,7 @@ import pytest
 from click.testing import CliRunner
 from mcap.exceptions import McapError
 from mcap.reader import make_reader
+from processes import HIL, live_members, start, wait_until
 
 from hil.bus.can_log import FLUSH_S, CanLog
 from hil.cli import cli
@@ -31,7 +30,6 @@ from hil.telemetry.repair import repair_recording
 from hil.telemetry.schema import EVENTS, MESSAGE_TYPES, Telemetry
 from hil.telemetry.subscribe import Arrival
 
-HIL = [sys.executable, "-c", "from hil.cli import main; main()"]
 TICK_S = 0.001
 KEY = "hil/test/events/log/unit"
 SEED = 24
@@ -166,19 +164,8 @@ def test_the_can_log_is_on_disk_within_100_ms_and_repair_drops_a_cut_line(tmp_pa
 # --- real runs, killed -------------------------------------------------------------------------
 
 
-def _group_members(pgid: int) -> list[str]:
-    listing = subprocess.run(
-        ["ps", "-o", "pid=,args=", "-g", str(pgid)], capture_output=True, text=True
-    )
-    return [line.strip() for line in listing.stdout.splitlines() if line.strip()]
-
-
-def _wait_until(condition: Callable[[], bool], timeout_s: float, what: str) -> None:
-    deadline = time.monotonic() + timeout_s
-    while not condition():
-        if time.monotonic() > deadline:
-            pytest.fail(f"waited {timeout_s:g} s for {what}")
-        time.sleep(0.05)
+def _tail(path: Path) -> str:
+    return path.read_text(errors="replace")[-4000:]
 
 
 def _size(path: Path) -> int:
@@ -191,21 +178,14 @@ def _kill_mid_run(tmp_path: Path, whole_group: bool, seed: int) -> tuple[Path, P
     mcap, log = tmp_path / "run.mcap", tmp_path / "run.log"
     args = ["--bus", "udp_multicast", "--duration", "120", "--record", str(mcap)]
     output = (tmp_path / "run.out").open("w")  # a pipe nobody reads could fill and block it
-    run = subprocess.Popen(
-        [*HIL, "run", *args, "--can-log", str(log)],
-        stdout=output,
-        stderr=subprocess.STDOUT,
-        text=True,
-        start_new_session=True,
-        env={**os.environ, "MPLBACKEND": "Agg"},
-    )
+    run = start(*HIL, "run", *args, "--can-log", str(log), output=output)
     try:
-        _wait_until(
+        wait_until(
             lambda: _size(mcap) > 100_000 and _size(log) > 100_000, 300, "both files to grow"
         )
         delay_s = random.Random(seed).uniform(0.0, 2.0)
         time.sleep(delay_s)
-        members = _group_members(run.pid)
+        members = live_members(run.pid)
         assert len(members) >= 4, members  # launcher, controller, rig, recorder
         killed_ns = time.time_ns()
         if whole_group:
@@ -213,13 +193,20 @@ def _kill_mid_run(tmp_path: Path, whole_group: bool, seed: int) -> tuple[Path, P
         else:
             os.kill(run.pid, signal.SIGKILL)  # the launcher only, as an OOM killer would
         run.wait(timeout=10)
-        _wait_until(lambda: not _group_members(run.pid), 30, "every process of the run to end")
+        wait_until(
+            lambda: not live_members(run.pid),
+            30,
+            lambda: (
+                f"every process of the run to end; left: {live_members(run.pid)}; "
+                f"its output: {_tail(tmp_path / 'run.out')}"
+            ),
+        )
         print(
             f"killed {'the group' if whole_group else 'the launcher'} {delay_s:.2f} s after both "
             f"files grew: {_size(mcap)} bytes of MCAP, {_size(log)} of CAN log"
         )
     finally:
-        if _group_members(run.pid):
+        if live_members(run.pid):
             os.killpg(run.pid, signal.SIGKILL)
         output.close()
     return mcap, log, killed_ns
@@ -264,8 +251,8 @@ def _check_can_log(path: Path) -> None:
 def test_a_launcher_killed_at_a_random_moment_leaves_finished_files(tmp_path: Path) -> None:
     mcap, log, _ = _kill_mid_run(tmp_path, whole_group=False, seed=SEED)
     # its nodes and recorder got SIGTERM and finished their files themselves
-    assert "complete already" in _repair(mcap)
-    assert "complete already" in _repair(log)
+    assert "complete already" in _repair(mcap), _tail(tmp_path / "run.out")
+    assert "complete already" in _repair(log), _tail(tmp_path / "run.out")
     _check_recording(mcap)
     _check_can_log(log)
 

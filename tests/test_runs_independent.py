@@ -8,12 +8,11 @@ import re
 import signal
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import pytest
 from mcap.reader import make_reader
-from processes import HIL, finish, start
+from processes import HIL, finish, live_members, start, wait_until
 
 from hil.telemetry.record import read_recording
 
@@ -65,47 +64,35 @@ def _ended(pid: int) -> bool:
     return stat.rsplit(")", 1)[1].split()[0] == "Z"
 
 
-def _group_members(session_id: int) -> list[str]:
-    """The session's processes still running ("pid state args"); a zombie has ended, and
-    reaping it is init's job, which a busy host's init may do late."""
-    listing = subprocess.run(
-        ["ps", "-o", "pid=,stat=,args=", "-g", str(session_id)], capture_output=True, text=True
-    )
-    rows = [line.split(None, 2) for line in listing.stdout.splitlines() if line.strip()]
-    return [" ".join(row)[:120] for row in rows if not row[1].startswith("Z")]
-
-
-def _wait_until(condition: object, timeout_s: float, what: object) -> None:
-    """`what`: a description, or a callable giving one (called on failure)."""
-    deadline = time.monotonic() + timeout_s
-    while not condition():  # type: ignore[operator]
-        if time.monotonic() > deadline:
-            pytest.fail(f"waited {timeout_s:g} s for {what() if callable(what) else what}")
-        time.sleep(0.05)
-
-
 def test_a_launcher_killed_with_sigkill_leaves_no_process_and_a_finished_recording(
     tmp_path: Path,
 ) -> None:
-    path = tmp_path / "killed.mcap"
-    run = start(*HIL, "run", "--bus", "udp_multicast", "--duration", "120", "--record", str(path))
+    path, output_path = tmp_path / "killed.mcap", tmp_path / "run.out"
+    output = output_path.open("w")
+    args = ["run", "--bus", "udp_multicast", "--duration", "120", "--record", str(path)]
+    run = start(*HIL, *args, output=output)
     try:
         # the recorder writes as soon as the nodes publish: the run is walking
-        _wait_until(lambda: path.exists() and path.stat().st_size > 50_000, 300, "a recording")
-        assert len(_group_members(run.pid)) >= 4, _group_members(run.pid)  # launcher + 3
+        wait_until(lambda: path.exists() and path.stat().st_size > 50_000, 300, "a recording")
+        assert len(live_members(run.pid)) >= 4, live_members(run.pid)  # launcher + 3
         os.kill(run.pid, signal.SIGKILL)  # the launcher only, as an OOM killer would
         run.wait(timeout=10)
-        _wait_until(
-            lambda: not _group_members(run.pid),
+        wait_until(
+            lambda: not live_members(run.pid),
             30,
-            lambda: f"the nodes and the recorder to end; left: {_group_members(run.pid)}",
+            lambda: (
+                f"the nodes and the recorder to end; left: {live_members(run.pid)}; "
+                f"their output: {output_path.read_text()[-4000:]}"
+            ),
         )
     finally:
-        if _group_members(run.pid):
+        if live_members(run.pid):
             os.killpg(run.pid, signal.SIGKILL)
+        output.close()
     with path.open("rb") as file:
         summary = make_reader(file).get_summary()
-    assert summary is not None and summary.statistics is not None  # the file was finished
+    finished = f"the recording was not finished: {output_path.read_text()[-4000:]}"
+    assert summary is not None and summary.statistics is not None, finished
     assert summary.statistics.message_count > 100
 
 
@@ -137,4 +124,34 @@ def test_a_launcher_that_exits_without_waiting_ends_its_nodes() -> None:
     def gone() -> bool:
         return all(_ended(pid) for pid in pids)
 
-    _wait_until(gone, 30, f"node processes {pids} to end")
+    wait_until(gone, 30, f"node processes {pids} to end")
+
+
+@pytest.mark.parametrize(
+    ("on_signal", "hung_line"),
+    [("None", 8), ("lambda signum: print('told', signum, flush=True)", 6)],
+    ids=["unwinding", "told"],
+)
+def test_a_process_that_hangs_after_sigterm_exits_at_its_unwind_deadline(
+    on_signal: str, hung_line: int
+) -> None:
+    """The nodes' way (LauncherGone unwinds, here into a cleanup that never returns) and the
+    recorder's (a callback that should end the loop, here one that never looks): either way the
+    process ends at the deadline, its stack naming where it hung."""
+    script = (
+        "import os, time\n"
+        "from hil.runtime.lifetime import die_with_parent\n"
+        f"die_with_parent(os.getppid(), on_signal={on_signal}, unwind_limit_s=1.0)\n"
+        "print('armed', flush=True)\n"
+        "try:\n"
+        "    time.sleep(600)\n"
+        "finally:\n"
+        "    time.sleep(600)  # a cleanup that never returns\n"
+    )
+    process = start(sys.executable, "-c", script)
+    assert process.stdout is not None
+    assert process.stdout.readline() == "armed\n"
+    process.send_signal(signal.SIGTERM)
+    _, err = finish(process, timeout_s=60)
+    assert process.returncode == 1, err
+    assert "Timeout (0:00:01)!" in err and f"line {hung_line} in <module>" in err, err
