@@ -25,7 +25,7 @@ from hil.sweep.runner import run_sweep
 from hil.sweep.spec import load_sweep
 
 WIRING = load_wiring(configs.path("robots/rabbit/wiring.yaml"))
-SPEEDS = (0.0, 0.25, 0.5, 0.75, 1.0, -0.25)
+SPEEDS = (0.0, 0.25, 0.5, 0.75, 1.0, 1.2, -0.25, -0.5)
 SWEEP_S = 20.0
 SWEEP_TIMEOUT_S = 1800.0
 PUSH_AT_S = 6.0
@@ -38,12 +38,14 @@ CHANGES: tuple[dict[str, object], ...] = (
     {"swing_x_ease": 0.0},
     {"torso_pitch_rad": 0.05},
     {"max_step_length_m": 0.42},
-    {"step_to_step_poles": (0.0, 0.0)},
+    {"fast_step_to_step_poles": (0.0, 0.0)},
     {"step_duration_s": 0.4},
     {"swing_height_m": 0.07},
+    {"fast_step_to_step_poles": (0.12, 0.12)},
 )
 """One default gait setting changed at a time, for the 1.0 m/s sensitivity table: each back to
-its value in the default gait before 2026-12-14, under which 1.0 m/s fell."""
+its value in the default gait before 2026-12-14, under which 1.0 m/s fell (deadbeat stepping:
+poles 0), and last the poles unscheduled as they were before 2026-12-17 (0.12 at every speed)."""
 
 
 def outcome(log: WalkLog) -> str:

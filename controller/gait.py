@@ -25,6 +25,14 @@ Each step lasts T (single support only). With s = (t − t_step)/T:
   moved). The torso carries the LIP's point mass; on it the target holds still, and both
   controllers walk 0-0.75 m/s and backward at their commanded speed.
 - Commanded speed follows the target with an acceleration limit (stepping in place at 0).
+- Step-to-step gain scheduled on the commanded speed |v_cmd|: K is the slow poles' gain up to
+  `pole_schedule_m_s[0]`, the fast poles' from `pole_schedule_m_s[1]`, and linear in between.
+  The walker's step-to-step map departs from the H-LIP's most at speed: over the HIL path, at
+  1.0 m/s with poles 0.12 the CLF-QP's steps alternated 0.56 / 0.19 m (a loop pole near −1)
+  until one saturated at 0.62 m and the gait fell into stepping backward in place; with poles
+  0.4 they were 0.34-0.45 m and it walked 0.98 m/s. At low speed the weaker gain lets the
+  gait's forward bias win (poles 0.4: 0.37 m/s when asked to step in place), so the slow poles
+  stay 0.12.
 - Speed correction: the five-link walker's legs carry 60% of its mass, so its step-to-step
   dynamics differ from the H-LIP's by far more than on Cassie, and the deadbeat law alone
   settles at the wrong speed (seen: 0.97 m/s for 0.5 commanded). The H-LIP is therefore given
@@ -37,7 +45,7 @@ from dataclasses import dataclass, field
 from typing import Annotated, Literal
 
 import numpy as np
-from pydantic import BaseModel, Field
+from pydantic import BaseModel, Field, model_validator
 
 from controller.hlip import Hlip
 from controller.robot_model import ModelTerms
@@ -65,11 +73,22 @@ class GaitParams(BaseModel):
     touchdown_guard: float = Field(0.7, gt=0.0, lt=1.0)
     max_step_fraction: float = Field(1.2, ge=1.0, le=2.0)
     step_to_step_poles: tuple[Pole, Pole] = (0.12, 0.12)
-    """Eigenvalues of the H-LIP step-to-step closed loop: inside the unit circle (stable)."""
+    """Eigenvalues of the H-LIP step-to-step closed loop at low speed: inside the unit circle."""
+    fast_step_to_step_poles: tuple[Pole, Pole] = (0.4, 0.4)
+    """The same, from the upper end of `pole_schedule_m_s`."""
+    pole_schedule_m_s: tuple[float, float] = (0.5, 1.0)
+    """|Commanded speed| over which the gain moves linearly from the slow poles' to the fast."""
     speed_integral_gain: float = Field(0.4, ge=0.0, le=2.0)
     speed_correction_limit_m_s: float = Field(0.7, ge=0.0)
     lip_point: Literal["torso", "com"] = "torso"
     """Whose horizontal state the H-LIP law reads: the torso frame's or the whole-body COM's."""
+
+    @model_validator(mode="after")
+    def _schedule_ordered(self) -> "GaitParams":
+        low, high = self.pole_schedule_m_s
+        if not 0.0 <= low < high:
+            raise ValueError(f"pole_schedule_m_s must be 0 <= low < high, got [{low}, {high}]")
+        return self
 
 
 @dataclass(frozen=True, slots=True)
@@ -112,6 +131,10 @@ class GaitPlanner:
         self.hlip = Hlip(
             params.com_height_m, params.step_duration_s, poles=params.step_to_step_poles
         )
+        fast = Hlip(
+            params.com_height_m, params.step_duration_s, poles=params.fast_step_to_step_poles
+        )
+        self._gains = (self.hlip.gain, fast.gain)
         # b'(1) = 5 (α5 − α4) = −v_td T   =>   α4 = v_td T / 5
         strike = params.touchdown_velocity_m_s * params.step_duration_s / 5.0
         peak = 1.6 * params.swing_height_m  # the mid-step value of [0, 0, a, a, ~0, 0] is a·0.625
@@ -150,6 +173,13 @@ class GaitPlanner:
         return float(
             terms.frames[self.feet[swing]].position[0] - terms.frames[self.feet[stance]].position[0]
         )
+
+    def gain(self, speed_m_s: float) -> tuple[float, float]:
+        """K at commanded speed `speed_m_s`: the slow and fast poles' gains blended."""
+        low, high = self.params.pole_schedule_m_s
+        weight = min(max((abs(speed_m_s) - low) / (high - low), 0.0), 1.0)
+        (slow_p, slow_v), (fast_p, fast_v) = self._gains
+        return slow_p + weight * (fast_p - slow_p), slow_v + weight * (fast_v - slow_v)
 
     def phase(self, time_s: float) -> float:
         assert self.state is not None
@@ -224,7 +254,8 @@ class GaitPlanner:
         p, v = self._com_relative(terms)
         remaining = max(params.step_duration_s * (1.0 - s), 0.0)
         p_pre, v_pre = self.hlip.predict(p, v, remaining)
-        target = self.hlip.step_length(p_pre, v_pre, state.speed_m_s + state.speed_correction_m_s)
+        reference = state.speed_m_s + state.speed_correction_m_s
+        target = self.hlip.step_length(p_pre, v_pre, reference, self.gain(state.speed_m_s))
         longest = params.max_step_length_m
         state.target_m = min(max(target, -longest), longest)
         rate = 1.0 / params.step_duration_s

@@ -74,8 +74,15 @@ class Hlip:
         k = -np.array([0.0, 1.0]) @ np.linalg.solve(controllability, phi)
         return float(k[0]), float(k[1])
 
-    def step_length(self, p_pre_m: float, v_pre_m_s: float, velocity_m_s: float) -> float:
-        """u = u* + K (x⁻ − x*) for a predicted pre-impact state."""
+    def step_length(
+        self,
+        p_pre_m: float,
+        v_pre_m_s: float,
+        velocity_m_s: float,
+        gain: tuple[float, float] | None = None,
+    ) -> float:
+        """u = u* + K (x⁻ − x*) for a predicted pre-impact state; K this H-LIP's poles' gain,
+        or `gain`."""
         u_star, p_star, v_star = self.orbit(velocity_m_s)
-        k_p, k_v = self.gain
+        k_p, k_v = self.gain if gain is None else gain
         return u_star + k_p * (p_pre_m - p_star) + k_v * (v_pre_m_s - v_star)

@@ -137,6 +137,12 @@ CASES: list[tuple[str, dict[str, str], list[str], str]] = [
         "e.yaml: walk.gait.step_to_step_poles.0: Input should be less than 1",
     ),
     (
+        "pole schedule reversed",
+        {"e.yaml": "walk: {gait: {pole_schedule_m_s: [1.0, 0.5]}}\n"},
+        ["run", "e.yaml"],
+        "e.yaml: walk.gait: Value error, pole_schedule_m_s must be 0 <= low < high, got [1.0, 0.5]",
+    ),
+    (
         "speed nan",
         {"e.yaml": "walk: {speed_m_s: .nan}\n"},
         ["run", "e.yaml"],

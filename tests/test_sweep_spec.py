@@ -123,6 +123,11 @@ def test_a_mistake_is_an_error_naming_the_cell_and_key(
     assert message in str(raised.value), str(raised.value)
 
 
+def test_every_shipped_sweep_validates_all_its_cells() -> None:
+    cells = {f.name: len(load_sweep(f).cells) for f in configs.path("sweeps").glob("*.yaml")}
+    assert cells == {"peak_torque.yaml": 10, "push_map.yaml": 64, "speed_range.yaml": 16}
+
+
 def test_the_shipped_push_map_is_64_cells() -> None:
     sweep = load_sweep(configs.path("sweeps/push_map.yaml"))
     assert len(sweep.cells) == 64

@@ -41,6 +41,27 @@ def test_hlip_deadbeat_and_placed_poles() -> None:
         Hlip(0.68, 0.4, poles=(1.2, 0.0))
 
 
+def test_the_step_to_step_gain_moves_from_the_slow_poles_to_the_fast_with_speed() -> None:
+    params = GaitParams(
+        step_to_step_poles=(0.1, 0.2),
+        fast_step_to_step_poles=(0.5, 0.6),
+        pole_schedule_m_s=(0.4, 0.9),
+    )
+    planner = GaitPlanner(params, {"left": "left_foot", "right": "right_foot"}, "imu")
+    a, b = planner.hlip.step_to_step()
+
+    def poles(speed_m_s: float) -> np.ndarray:
+        return np.sort(np.linalg.eigvals(a + np.outer(b, planner.gain(speed_m_s))))
+
+    for speed in (0.0, 0.4, -0.4):
+        np.testing.assert_allclose(poles(speed), [0.1, 0.2], atol=1e-9)
+    for speed in (0.9, 1.5, -0.9):
+        np.testing.assert_allclose(poles(speed), [0.5, 0.6], atol=1e-9)
+    slow, fast = np.array(planner.gain(0.0)), np.array(planner.gain(0.9))
+    np.testing.assert_allclose(planner.gain(0.65), (slow + fast) / 2, rtol=1e-12)  # linear
+    assert all(abs(z) < 0.6 + 1e-9 for v in np.linspace(0.4, 0.9, 11) for z in poles(v))
+
+
 def test_deadbeat_step_settles_the_lip_velocity_in_one_step() -> None:
     hlip = Hlip(0.68, 0.4)
     _, p_star, v_star = hlip.orbit(0.5)
