@@ -9,6 +9,7 @@ import sys
 import threading
 import time
 from collections.abc import Callable
+from pathlib import Path
 from typing import IO
 
 import pytest
@@ -75,6 +76,11 @@ def await_line(process: subprocess.Popen[str], start: str, timeout_s: float) -> 
             assert line, f"stderr closed before {start!r} (exit {process.poll()})"
             if line.startswith(start):
                 return
+
+
+def tail(path: Path, chars: int = 4000) -> str:
+    """The end of a process's output file, for a failure message."""
+    return path.read_text(errors="replace")[-chars:]
 
 
 def live_members(session_id: int) -> list[str]:

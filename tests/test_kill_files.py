@@ -21,7 +21,7 @@ import pytest
 from click.testing import CliRunner
 from mcap.exceptions import McapError
 from mcap.reader import make_reader
-from processes import HIL, live_members, start, wait_until
+from processes import HIL, live_members, start, tail, wait_until
 
 from hil.bus.can_log import FLUSH_S, CanLog
 from hil.cli import cli
@@ -164,10 +164,6 @@ def test_the_can_log_is_on_disk_within_100_ms_and_repair_drops_a_cut_line(tmp_pa
 # --- real runs, killed -------------------------------------------------------------------------
 
 
-def _tail(path: Path) -> str:
-    return path.read_text(errors="replace")[-4000:]
-
-
 def _size(path: Path) -> int:
     return path.stat().st_size if path.exists() else 0
 
@@ -198,7 +194,7 @@ def _kill_mid_run(tmp_path: Path, whole_group: bool, seed: int) -> tuple[Path, P
             30,
             lambda: (
                 f"every process of the run to end; left: {live_members(run.pid)}; "
-                f"its output: {_tail(tmp_path / 'run.out')}"
+                f"its output: {tail(tmp_path / 'run.out')}"
             ),
         )
         print(
@@ -251,8 +247,8 @@ def _check_can_log(path: Path) -> None:
 def test_a_launcher_killed_at_a_random_moment_leaves_finished_files(tmp_path: Path) -> None:
     mcap, log, _ = _kill_mid_run(tmp_path, whole_group=False, seed=SEED)
     # its nodes and recorder got SIGTERM and finished their files themselves
-    assert "complete already" in _repair(mcap), _tail(tmp_path / "run.out")
-    assert "complete already" in _repair(log), _tail(tmp_path / "run.out")
+    assert "complete already" in _repair(mcap), tail(tmp_path / "run.out")
+    assert "complete already" in _repair(log), tail(tmp_path / "run.out")
     _check_recording(mcap)
     _check_can_log(log)
 

@@ -12,7 +12,7 @@ from pathlib import Path
 
 import pytest
 from mcap.reader import make_reader
-from processes import HIL, finish, live_members, start, wait_until
+from processes import HIL, finish, live_members, start, tail, wait_until
 
 from hil.telemetry.record import read_recording
 
@@ -82,7 +82,7 @@ def test_a_launcher_killed_with_sigkill_leaves_no_process_and_a_finished_recordi
             30,
             lambda: (
                 f"the nodes and the recorder to end; left: {live_members(run.pid)}; "
-                f"their output: {output_path.read_text()[-4000:]}"
+                f"their output: {tail(output_path)}"
             ),
         )
     finally:
@@ -91,7 +91,7 @@ def test_a_launcher_killed_with_sigkill_leaves_no_process_and_a_finished_recordi
         output.close()
     with path.open("rb") as file:
         summary = make_reader(file).get_summary()
-    finished = f"the recording was not finished: {output_path.read_text()[-4000:]}"
+    finished = f"the recording was not finished: {tail(output_path)}"
     assert summary is not None and summary.statistics is not None, finished
     assert summary.statistics.message_count > 100
 
@@ -128,12 +128,12 @@ def test_a_launcher_that_exits_without_waiting_ends_its_nodes() -> None:
 
 
 @pytest.mark.parametrize(
-    ("on_signal", "hung_line"),
-    [("None", 8), ("lambda signum: print('told', signum, flush=True)", 6)],
+    ("on_signal", "hung_line", "printed"),
+    [("None", 8, ""), ("lambda signum: print('told', signum, flush=True)", 6, "told 15\n")],
     ids=["unwinding", "told"],
 )
 def test_a_process_that_hangs_after_sigterm_exits_at_its_unwind_deadline(
-    on_signal: str, hung_line: int
+    on_signal: str, hung_line: int, printed: str
 ) -> None:
     """The nodes' way (LauncherGone unwinds, here into a cleanup that never returns) and the
     recorder's (a callback that should end the loop, here one that never looks): either way the
@@ -152,6 +152,7 @@ def test_a_process_that_hangs_after_sigterm_exits_at_its_unwind_deadline(
     assert process.stdout is not None
     assert process.stdout.readline() == "armed\n"
     process.send_signal(signal.SIGTERM)
-    _, err = finish(process, timeout_s=60)
+    out, err = finish(process, timeout_s=60)
     assert process.returncode == 1, err
+    assert out == printed  # a callback, where there is one, was called once, with SIGTERM (15)
     assert "Timeout (0:00:01)!" in err and f"line {hung_line} in <module>" in err, err
