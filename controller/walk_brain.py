@@ -10,6 +10,7 @@ from collections.abc import Mapping
 import numpy as np
 from numpy.typing import NDArray
 
+from controller.prediction import predict_state
 from controller.records import TickRecords
 from controller.robot_description import RobotDescription
 from controller.robot_model import ModelTerms, RobotModel
@@ -49,8 +50,13 @@ class WalkBrain:
             config.qp,
             command_latency_s,
         )
+        self.command_latency_s = command_latency_s
+        self.predicting = config.predict_latency and command_latency_s > 0.0
+        """Walking commands are computed for the state `command_latency_s` ahead."""
         self.standing = True
         self._standby_q: FloatArray | None = None
+        self._applied_nm = np.zeros(self.robot.nu)
+        """The torque acting now: the last tick's command."""
         self.ticks = TickRecords(WalkTick, max_records, TICK_DTYPES)
         """The ticks' records (`log()` makes them a `WalkLog`)."""
 
@@ -84,7 +90,10 @@ class WalkBrain:
             stance, outputs, desired, clf, delta, ok = -1, _NAN4, _NAN4, np.nan, np.nan, True
             iterations, fallback, qp_s = 0, False, 0.0
         else:
-            step = walker.step(time_s, config.dt_s, config.target_speed_m_s(time_s), terms, contact)
+            at_s, state = time_s, terms
+            if self.predicting:
+                at_s, state = time_s + self.command_latency_s, self._predicted(terms)
+            step = walker.step(at_s, config.dt_s, config.target_speed_m_s(at_s), state, contact)
             tau = step.torque_nm
             task, diag = step.result.task, step.result.diagnostics
             desired = np.concatenate(
@@ -120,7 +129,22 @@ class WalkBrain:
             step_target_m=planner.state.target_m if planner.state else 0.0,
         )
         self.ticks.append(record)
+        self._applied_nm = tau
         return record
+
+    def _predicted(self, terms: ModelTerms) -> ModelTerms:
+        """The model terms at the state predicted for when this tick's command is applied: the
+        last command held over the latency, the stance foot fixed."""
+        controller = self.walker.controllers[self.stance]
+        q, v = predict_state(
+            self.robot,
+            terms,
+            [self.feet[self.stance]],
+            self._applied_nm,
+            self.command_latency_s,
+            controller.contact_axes,
+        )
+        return self.robot.compute(q, v)
 
     def log(self, fall_reason: str | None = None, fall_time_s: float | None = None) -> WalkLog:
         planner = self.walker.planner

@@ -29,6 +29,11 @@ class Push(BaseModel):
     """Horizontal, +x forward (finite, like every number of a settings file)."""
     duration_s: float = Field(0.1, gt=0)
     body: str = "torso"
+    phase: float | None = Field(None, ge=0, lt=1)
+    """None: the push starts at `time_s`. A fraction of a step: it starts that fraction of the
+    gait's `step_duration_s` after the first touchdown (a contact switch closing) at or after
+    `time_s`, so it meets every controller at the same phase of its step, however each
+    times its steps."""
 
 
 class SpeedStep(BaseModel):
@@ -56,6 +61,10 @@ class WalkConfig(BaseModel):
     standby_kp_nm_per_rad: float = Field(400.0, ge=0)
     """The standby PD's stiffness (≥ 0: a negative gain is positive feedback)."""
     standby_kd_nm_s_per_rad: float = Field(40.0, ge=0)
+    predict_latency: bool = True
+    """Compute each walking command for the state predicted at the moment it is applied
+    (`controller/prediction.py`). Only the HIL path has a command latency (one tick) to predict
+    over; the direct loop applies each command at once."""
 
     @model_validator(mode="after")
     def _profile_in_time_order(self) -> "WalkConfig":

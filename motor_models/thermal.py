@@ -82,8 +82,9 @@ class ThermalModel:
         current_a = np.asarray(tau_nm, dtype=np.float64) / self._kt
         steady_c = self._ambient_c + current_a**2 * self._r_ohm * self._r_th
         decay = np.exp(-dt_s / self._tau_th_s)
-        self.temperature_c = steady_c + (self.temperature_c - steady_c) * decay
-        return self.temperature_c
+        temperature_c: FloatArray = steady_c + (self.temperature_c - steady_c) * decay
+        self.temperature_c = temperature_c
+        return temperature_c
 
     def derating(self) -> FloatArray:
         return derating(self.params, self.temperature_c)

@@ -125,13 +125,18 @@ def test_a_mistake_is_an_error_naming_the_cell_and_key(
 
 def test_every_shipped_sweep_validates_all_its_cells() -> None:
     cells = {f.name: len(load_sweep(f).cells) for f in configs.path("sweeps").glob("*.yaml")}
-    assert cells == {"peak_torque.yaml": 10, "push_map.yaml": 64, "speed_range.yaml": 16}
+    assert cells == {
+        "impulse_map.yaml": 48,
+        "peak_torque.yaml": 10,
+        "push_map.yaml": 64,
+        "speed_range.yaml": 16,
+    }
 
 
 def test_the_shipped_push_map_is_64_cells() -> None:
     sweep = load_sweep(configs.path("sweeps/push_map.yaml"))
     assert len(sweep.cells) == 64
-    assert sweep.keys == ("walk.controller", "walk.pushes.0.time_s", "walk.pushes.0.force_n")
+    assert sweep.keys == ("walk.controller", "walk.pushes.0.phase", "walk.pushes.0.force_n")
 
 
 def test_results_keep_mixed_columns_and_write_a_header_with_no_row(tmp_path: Path) -> None:

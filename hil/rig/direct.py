@@ -36,7 +36,7 @@ def run_direct(
         truth = plant.ground_truth()
         measured = plant.measure()
         terms = brain.robot.compute(truth.q, truth.v)
-        scenario.act(t)
+        scenario.act(t, measured.foot_contact)
         contact = {side: bool(measured.foot_contact[i]) for side, i in contact_index.items()}
         tau = brain.tick(t, terms, measured.joint_velocity_rad_s, contact).torque_nm
         plant.apply_torques(tau)

@@ -160,7 +160,7 @@ class Rig:
                 driver.step(t, self.joint_measurement(i))
             tau[i] = joint_torque_nm(self.wiring.joints[i], driver.torque_nm)
         self._stepped.clear()
-        self.scenario.act(t)
+        self.scenario.act(t, self._measured.foot_contact)
         self._record(t, tau)
         self.plant.apply_torques(tau)
         self.plant.step()

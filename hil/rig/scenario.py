@@ -3,9 +3,9 @@ Shared by the direct loop and the HIL rig."""
 
 import mujoco
 import numpy as np
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 
-from controller.walk_run import WalkConfig
+from controller.walk_run import Push, WalkConfig
 from hil.rig.plant import Plant
 
 FloatArray = NDArray[np.float64]
@@ -68,6 +68,9 @@ def fallen(plant: Plant, com_height_m: float, pitch_rad: float) -> str | None:
     return None
 
 
+START_TOLERANCE_S = 1e-9
+"""A push starts at the first tick at or after its start time, up to float rounding of the
+tick times (k · dt)."""
 FALL_CHECK_TICKS = 10
 """Ticks between fall checks (a fall takes hundreds of ms; the check reads contacts)."""
 
@@ -81,12 +84,26 @@ class Scenario:
         self.config = config
         plant.set_state(standing_pose(plant, pitch_rad=config.gait.torso_pitch_rad))
         plant.hold()
-        self._pushes = sorted(config.pushes, key=lambda p: p.time_s)
+        self._waiting = sorted(config.pushes, key=lambda p: p.time_s)
+        self._starts: list[tuple[float, Push]] = []
+        """Pushes whose start time is known (a phase push once its touchdown has come)."""
+        self._contact: NDArray[np.bool_] | None = None
 
-    def act(self, time_s: float) -> None:
-        """Before the step that starts at `time_s`: the pushes due, the release."""
-        while self._pushes and self._pushes[0].time_s <= time_s:
-            push = self._pushes.pop(0)
+    def act(self, time_s: float, foot_contact: ArrayLike) -> None:
+        """Before the step that starts at `time_s`, with the contact switches measured then:
+        the pushes due, the release."""
+        contact = np.asarray(foot_contact, dtype=bool)
+        landed = self._contact is not None and bool(np.any(contact & ~self._contact))
+        self._contact = contact
+        step_s = self.config.gait.step_duration_s
+        for push in [p for p in self._waiting if p.time_s <= time_s]:
+            if push.phase is None or landed:
+                self._waiting.remove(push)
+                delay_s = 0.0 if push.phase is None else push.phase * step_s
+                self._starts.append((time_s + delay_s, push))
+        for start in [s for s in self._starts if s[0] <= time_s + START_TOLERANCE_S]:
+            self._starts.remove(start)
+            push = start[1]
             self.plant.push(push.body, [push.force_n, 0.0, 0.0], push.duration_s)
         if self.plant.held and time_s >= self.config.hold_s:
             self.plant.release()
