@@ -105,6 +105,51 @@ def mean_speed_m_s(
     return float((x[-1] - x[0]) / (t[-1] - t[0]))
 
 
+OFF_COMMAND_WINDOW_S = 2.0
+"""`off_command` judges a run by its speed over its last 2 s (about five steps)."""
+OFF_COMMAND_SETTLE_S = 1.0
+"""... and only if that window starts this long after the last ramp or push has ended."""
+OFF_COMMAND_TOLERANCE_M_S = 0.3
+OFF_COMMAND_FRACTION = 0.5
+"""It is off its command when it misses it by more than max(0.3 m/s, half the command)."""
+
+
+def steady_since_s(config: WalkConfig) -> float:
+    """When the last change the robot had to follow ended: the first ramp, each speed-profile
+    step's ramp, each push (a phase push can start up to one step and its phase after its
+    time)."""
+    accel, step_s = config.gait.acceleration_m_s2, config.gait.step_duration_s
+    ends = [mean_speed_start_s(config, 0.0)]
+    previous = config.speed_m_s
+    for step in config.speed_profile:
+        ends.append(step.time_s + abs(step.speed_m_s - previous) / accel)
+        previous = step.speed_m_s
+    for push in config.pushes:
+        wait_s = 0.0 if push.phase is None else (1.0 + push.phase) * step_s
+        ends.append(push.time_s + wait_s + push.duration_s)
+    return max(ends)
+
+
+def off_command(
+    config: WalkConfig, time_s: FloatArray, com_x_m: FloatArray
+) -> tuple[float, float] | None:
+    """(mean speed over the run's last `OFF_COMMAND_WINDOW_S`, the command then) when the robot
+    walked there at a speed far from its command (`OFF_COMMAND_TOLERANCE_M_S`,
+    `OFF_COMMAND_FRACTION`): stuck stepping backward, say, when sent forward. None when it
+    followed, or when the window is too soon after a ramp or push to judge."""
+    if time_s.size < 2:
+        return None
+    end_s = float(time_s[-1])
+    start_s = end_s - OFF_COMMAND_WINDOW_S
+    if start_s < steady_since_s(config) + OFF_COMMAND_SETTLE_S:
+        return None
+    first = int(np.searchsorted(time_s, start_s))
+    speed = float((com_x_m[-1] - com_x_m[first]) / (end_s - float(time_s[first])))
+    command = config.target_speed_m_s(end_s)
+    tolerance = max(OFF_COMMAND_TOLERANCE_M_S, OFF_COMMAND_FRACTION * abs(command))
+    return (speed, command) if abs(speed - command) > tolerance else None
+
+
 def mean_speed_text(
     config: WalkConfig, time_s: FloatArray, com_x_m: FloatArray, settle_s: float = 2.0
 ) -> str:

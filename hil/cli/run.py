@@ -17,7 +17,7 @@ from hil.cli.options import (
 )
 from hil.cli.progress import progress_bar, status
 from hil.cli.run_json import run_document
-from hil.cli.summary import comparison_rows, format_table, outcome, summary_rows
+from hil.cli.summary import comparison_rows, format_table, outcome, outcome_kind, summary_rows
 from hil.config.experiment import Experiment
 from hil.runtime.launch import HilSession
 from motor_models.config_io import check_writable, load_model, parse_yaml, validate
@@ -76,8 +76,8 @@ def run(
     """Run a HIL experiment: the rig (MuJoCo plant, emulated motor drivers, IMU and contact
     nodes) and the QP controller as separate nodes talking only CAN. With no file: the
     five-link walker (rabbit, its packaged wiring) walks 10 s at 0.5 m/s, lock-step, on the
-    virtual bus. Exits 1 if the robot fell, the controller stopped it (a failed joint) or the
-    run failed."""
+    virtual bus. Exits 1 if the robot fell, the controller stopped it (a failed joint), the run
+    failed, or the robot ended off its commanded speed (walking, but far from it)."""
     experiment = options.load("hil run options", {"controller": controller, "speed_m_s": speed_m_s})
     experiment = _with_bus_physics(experiment, bitrate, faults_spec)
     if bus_plot is not None and experiment.bus.timing is None:
@@ -130,7 +130,7 @@ def run(
     out.write(run_document(result, session.run_id))
     for role, error in result.errors.items():
         click.echo(f"{role}: {error}", err=True)
-    if not result.ok:
+    if not result.ok or outcome_kind(result)[0] == "off_command":
         raise SystemExit(130 if result.interrupted else 1)
 
 

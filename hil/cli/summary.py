@@ -6,7 +6,14 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from controller.walk_run import WalkConfig, WalkLog, mean_speed_m_s, mean_speed_text
+from controller.walk_run import (
+    OFF_COMMAND_WINDOW_S,
+    WalkConfig,
+    WalkLog,
+    mean_speed_m_s,
+    mean_speed_text,
+    off_command,
+)
 from hil.histogram import Histogram, summary_us
 from hil.runtime.node import RSS_AFTER_TICKS, LoopStats
 from hil.runtime.result import HilResult
@@ -47,12 +54,13 @@ def _commanded(walk: WalkConfig) -> str:
     return f"{walk.speed_m_s:g}{steps}"
 
 
-OUTCOMES = ("walked", "fell", "stopped", "failed", "interrupted")
+OUTCOMES = ("walked", "off_command", "fell", "stopped", "failed", "interrupted")
 
 
 def outcome_kind(result: HilResult) -> tuple[str, float | None]:
     """(one of OUTCOMES, when it happened in simulated seconds or None), in this precedence:
-    Ctrl-C, a joint the controller failed, a fall, a node's error."""
+    Ctrl-C, a joint the controller failed, a fall, a node's error, a robot that walked but not
+    at its command at the end (`controller.walk_run.off_command`)."""
     rig, controller = result.rig, result.controller
     if result.interrupted:
         return "interrupted", None
@@ -62,7 +70,16 @@ def outcome_kind(result: HilResult) -> tuple[str, float | None]:
         return "fell", rig.fall_time_s
     if result.errors:
         return "failed", None
+    if _off_command(result) is not None:
+        return "off_command", None
     return "walked", None
+
+
+def _off_command(result: HilResult) -> tuple[float, float] | None:
+    rig = result.rig
+    if rig is None:
+        return None
+    return off_command(result.experiment.walk, rig.time_s, rig.com_x_m)
 
 
 def outcome(result: HilResult) -> str:
@@ -78,6 +95,12 @@ def outcome(result: HilResult) -> str:
         return f"FELL at {at_s:.2f} s: {result.rig.fall_reason}"
     if kind == "failed":
         return "FAILED: " + "; ".join(f"{k}: {v.message}" for k, v in result.errors.items())
+    if kind == "off_command":
+        speed, command = _off_command(result) or (math.nan, math.nan)
+        return (
+            f"OFF COMMAND: walked {speed:.3f} m/s over the last {OFF_COMMAND_WINDOW_S:g} s "
+            f"against {command:g} m/s"
+        )
     return "walked"
 
 
