@@ -1,7 +1,8 @@
 """The walking report: speed sweep, 1.0 m/s with one gait setting changed, push recovery and
 the direct loop's real-time factor, for both controllers, in the direct loop (simulated time;
-wall time only for the real-time factor and tick times); and 1.0 m/s against the actuator's
-peak torque over the HIL path, as a sweep (configs/sweeps/peak_torque.yaml, `hil sweep`).
+wall time only for the real-time factor and tick times); and 1.0 and 1.2 m/s against the
+actuator's peak torque over the HIL path, as a sweep (configs/sweeps/peak_torque.yaml, `hil
+sweep`).
 
 Run: ./dev.sh bench   (or .venv/bin/python -m bench.bench_walking)
 """
@@ -31,7 +32,8 @@ SWEEP_TIMEOUT_S = 1800.0
 PUSH_AT_S = 6.0
 PUSH_RUN_S = 11.0
 PEAK_TORQUE_SWEEP = configs.path("sweeps/peak_torque.yaml")
-"""1.0 m/s × peak torque × controller over the HIL path: the catalog's RABBIT-HD50 has 90 N·m."""
+"""1.0 and 1.2 m/s × peak torque × controller over the HIL path: the catalog's RABBIT-HD50 has
+90 N·m."""
 CHANGES: tuple[dict[str, object], ...] = (
     {},
     {"com_height_m": 0.68},
@@ -106,7 +108,7 @@ def fast_walking() -> None:
     gait has. The cells run as `hil sweep` runs them (its results folder is kept)."""
     the_sweep = load_sweep(PEAK_TORQUE_SWEEP)
     folder = Path(tempfile.mkdtemp(prefix="bench-peak-torque-"))
-    print(f"\n1.0 m/s against the peak torque, HIL path, 20 s ({PEAK_TORQUE_SWEEP.name})")
+    print(f"\n1.0 and 1.2 m/s against the peak torque, HIL path, 20 s ({PEAK_TORQUE_SWEEP.name})")
     outcome = run_sweep(the_sweep, folder, LocalEngine(os.cpu_count() or 1, (), SWEEP_TIMEOUT_S))
     print(format_rows(outcome.rows, the_sweep.keys))
     print(f"(results: {folder})")

@@ -127,7 +127,7 @@ def test_every_shipped_sweep_validates_all_its_cells() -> None:
     cells = {f.name: len(load_sweep(f).cells) for f in configs.path("sweeps").glob("*.yaml")}
     assert cells == {
         "impulse_map.yaml": 48,
-        "peak_torque.yaml": 10,
+        "peak_torque.yaml": 24,
         "push_map.yaml": 64,
         "speed_range.yaml": 16,
     }
