@@ -1,6 +1,7 @@
 """A walking run's settings (part of an experiment file) and its per-tick log, shared by the
 direct loop and the HIL path."""
 
+import itertools
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Literal
@@ -103,6 +104,22 @@ def mean_speed_m_s(
         return float("nan")
     t, x = time_s[mask], com_x_m[mask]
     return float((x[-1] - x[0]) / (t[-1] - t[0]))
+
+
+def segment_speeds(
+    config: WalkConfig, time_s: FloatArray, com_x_m: FloatArray, settle_s: float = 2.0
+) -> list[tuple[float, float, float, float]]:
+    """(start s, end s, command m/s, mean speed m/s) for each stretch of the speed profile (the
+    first from t = 0), the mean from `settle_s` after its start (NaN where the run ended
+    before)."""
+    edges = [0.0, *(step.time_s for step in config.speed_profile), config.duration_s]
+    segments = []
+    for start_s, end_s in itertools.pairwise(edges):
+        mask = (time_s >= start_s + settle_s) & (time_s < end_s)
+        t, x = time_s[mask], com_x_m[mask]
+        speed = float((x[-1] - x[0]) / (t[-1] - t[0])) if t.size >= 2 else float("nan")
+        segments.append((start_s, end_s, config.target_speed_m_s(start_s), speed))
+    return segments
 
 
 OFF_COMMAND_WINDOW_S = 2.0

@@ -13,6 +13,7 @@ from controller.walk_run import (
     mean_speed_m_s,
     mean_speed_text,
     off_command,
+    segment_speeds,
 )
 from hil.histogram import Histogram, summary_us
 from hil.runtime.node import RSS_AFTER_TICKS, LoopStats
@@ -145,8 +146,17 @@ def summary_rows(result: HilResult) -> list[tuple[str, str]]:
     if result.rig is not None:
         rows.append(("distance", f"{distance_m(result):.2f} m (ground truth)"))
         rows.append(("mean speed", f"{hil_mean_speed_text(result)} (commanded {_commanded(walk)})"))
+        if walk.speed_profile:
+            rows.append(("speed by segment", _segments_text(result)))
     rows += controller_rows(result) + rig_rows(result) + _bus_rows(result)
     return rows + tail_rows(result)
+
+
+def _segments_text(result: HilResult) -> str:
+    """Each speed-profile stretch's command → mean speed from 2 s after its start."""
+    assert result.rig is not None
+    segments = segment_speeds(result.experiment.walk, result.rig.time_s, result.rig.com_x_m)
+    return "; ".join(f"{a:g}-{b:g} s {cmd:g} → {v:.3f}" for a, b, cmd, v in segments) + " m/s"
 
 
 def controller_rows(result: HilResult) -> list[tuple[str, str]]:

@@ -1,9 +1,17 @@
-"""A run that walked but not at its command is told apart from one that followed it."""
+"""How a run followed its commanded speed: per speed-profile segment, and whether it ended off
+its command (walked, but not at the speed asked)."""
 
 import numpy as np
 import pytest
 
-from controller.walk_run import Push, SpeedStep, WalkConfig, off_command, steady_since_s
+from controller.walk_run import (
+    Push,
+    SpeedStep,
+    WalkConfig,
+    off_command,
+    segment_speeds,
+    steady_since_s,
+)
 
 DT_S = 0.001
 
@@ -67,3 +75,17 @@ def test_the_command_judged_is_the_one_at_the_end() -> None:
     assert off_command(config, time_s, com_x_m) is None
     time_s, com_x_m = _trajectory(20.0, 0.5)
     assert off_command(config, time_s, com_x_m) == (pytest.approx(0.5), -0.5)
+
+
+def test_each_profile_segment_gets_its_mean_speed_from_two_seconds_in() -> None:
+    profile = [SpeedStep(time_s=6.0, speed_m_s=1.0), SpeedStep(time_s=12.0, speed_m_s=-0.5)]
+    config = WalkConfig(speed_m_s=0.25, duration_s=13.0, speed_profile=profile)
+    time_s = np.arange(13_000) * DT_S
+    speed = np.select([time_s < 6.0, time_s < 12.0], [0.25, 1.0], -0.5)
+    speed[(time_s >= 6.0) & (time_s < 8.0)] = 5.0  # the settling, not counted
+    com_x_m = np.cumsum(speed) * DT_S
+    segments = segment_speeds(config, time_s, com_x_m)
+    assert [s[:3] for s in segments] == [(0.0, 6.0, 0.25), (6.0, 12.0, 1.0), (12.0, 13.0, -0.5)]
+    assert segments[0][3] == pytest.approx(0.25, rel=1e-3)
+    assert segments[1][3] == pytest.approx(1.0, rel=1e-3)
+    assert np.isnan(segments[2][3])  # 1 s long: nothing after its 2 s of settling
