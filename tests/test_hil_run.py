@@ -83,11 +83,12 @@ def test_frame_logs_are_bit_identical_across_transports(runs: dict[str, object])
     assert text == udp.read_bytes()
 
 
-def test_logged_commands_stay_inside_the_envelope_at_the_replied_speeds(
+def test_logged_commands_stay_inside_the_envelope_at_the_speeds_they_meet(
     runs: dict[str, object],
 ) -> None:
     """Decode the candump log frame by frame: each torque command against the envelope at the
-    speed (and temperature) its motor's latest reply reported."""
+    speed (and temperature) reported by the reply that answered it, the measurement its driver
+    limits it at."""
     log, wiring = runs["virtual_log"], runs["wiring"]
     assert isinstance(log, Path) and isinstance(wiring, Wiring)
     excess = command_excess_nm(log, wiring)
