@@ -2,6 +2,7 @@
 direct loop and the HIL path."""
 
 import itertools
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Literal
@@ -99,7 +100,14 @@ def mean_speed_m_s(
 ) -> float:
     """Average forward COM speed after the commanded speed has ramped up and `settle_s` more
     (NaN when the run is shorter; `mean_speed_text` says so)."""
-    mask = time_s >= mean_speed_start_s(config, settle_s)
+    return _speed_m_s(time_s, com_x_m, mean_speed_start_s(config, settle_s))
+
+
+def _speed_m_s(
+    time_s: FloatArray, com_x_m: FloatArray, start_s: float, end_s: float = math.inf
+) -> float:
+    """Mean forward COM speed over the ticks in [start_s, end_s) (NaN for fewer than two)."""
+    mask = (time_s >= start_s) & (time_s < end_s)
     if mask.sum() < 2:
         return float("nan")
     t, x = time_s[mask], com_x_m[mask]
@@ -115,9 +123,7 @@ def segment_speeds(
     edges = [0.0, *(step.time_s for step in config.speed_profile), config.duration_s]
     segments = []
     for start_s, end_s in itertools.pairwise(edges):
-        mask = (time_s >= start_s + settle_s) & (time_s < end_s)
-        t, x = time_s[mask], com_x_m[mask]
-        speed = float((x[-1] - x[0]) / (t[-1] - t[0])) if t.size >= 2 else float("nan")
+        speed = _speed_m_s(time_s, com_x_m, start_s + settle_s, end_s)
         segments.append((start_s, end_s, config.target_speed_m_s(start_s), speed))
     return segments
 
@@ -160,8 +166,7 @@ def off_command(
     start_s = end_s - OFF_COMMAND_WINDOW_S
     if start_s < steady_since_s(config) + OFF_COMMAND_SETTLE_S:
         return None
-    first = int(np.searchsorted(time_s, start_s))
-    speed = float((com_x_m[-1] - com_x_m[first]) / (end_s - float(time_s[first])))
+    speed = _speed_m_s(time_s, com_x_m, start_s)
     command = config.target_speed_m_s(end_s)
     tolerance = max(OFF_COMMAND_TOLERANCE_M_S, OFF_COMMAND_FRACTION * abs(command))
     return (speed, command) if abs(speed - command) > tolerance else None
