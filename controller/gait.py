@@ -25,6 +25,12 @@ Each step lasts T (single support only). With s = (t − t_step)/T:
   moved). The torso carries the LIP's point mass; on it the target holds still, and both
   controllers walk 0-0.75 m/s and backward at their commanded speed.
 - Commanded speed follows the target with an acceleration limit (stepping in place at 0).
+- Cadence scheduled on the commanded speed: each step's duration T is chosen at its start,
+  `step_duration_s` up to `cadence_schedule_m_s[0]`, `fast_step_duration_s` from
+  `cadence_schedule_m_s[1]`, linear in between (rounded to 1 ms). The H-LIP orbit's step is
+  u* = v T, so at 1.2 m/s 0.42 s asks for 0.50 m steps and the law's corrections reach the
+  0.62 m limit: over the HIL path the CLF-QP's steps then alternated 0.11 / 0.62 m until it
+  fell into walking backward; with 0.37 s (u* = 0.44 m) it walked 1.0 m/s over 20 s.
 - Step-to-step gain scheduled on the commanded speed |v_cmd|: K is the slow poles' gain up to
   `pole_schedule_m_s[0]`, the fast poles' from `pole_schedule_m_s[1]`, and linear in between.
   The walker's step-to-step map departs from the H-LIP's most at speed: over the HIL path, at
@@ -64,6 +70,10 @@ class GaitParams(BaseModel):
     com_height_m: float = Field(0.64, gt=0.2, lt=1.5)
     torso_pitch_rad: float = Field(0.22, ge=-0.5, le=0.5)
     step_duration_s: float = Field(0.42, gt=0.1, lt=2.0)
+    fast_step_duration_s: float = Field(0.37, gt=0.1, lt=2.0)
+    """The step duration from the upper end of `cadence_schedule_m_s`."""
+    cadence_schedule_m_s: tuple[float, float] = (1.0, 1.2)
+    """|Commanded speed| over which T moves linearly from `step_duration_s` to the fast one."""
     swing_height_m: float = Field(0.08, gt=0.0, lt=0.3)
     swing_x_ease: float = Field(0.14, ge=0.0, le=0.5)
     """Inner coefficient e of the swing foot's horizontal Bézier [0, 0, e, 1 − e, 1, 1]."""
@@ -84,11 +94,44 @@ class GaitParams(BaseModel):
     """Whose horizontal state the H-LIP law reads: the torso frame's or the whole-body COM's."""
 
     @model_validator(mode="after")
-    def _schedule_ordered(self) -> "GaitParams":
-        low, high = self.pole_schedule_m_s
-        if not 0.0 <= low < high:
-            raise ValueError(f"pole_schedule_m_s must be 0 <= low < high, got [{low}, {high}]")
+    def _schedules_ordered(self) -> "GaitParams":
+        for name in ("pole_schedule_m_s", "cadence_schedule_m_s"):
+            low, high = getattr(self, name)
+            if not 0.0 <= low < high:
+                raise ValueError(f"{name} must be 0 <= low < high, got [{low}, {high}]")
         return self
+
+    def step_duration_at(self, speed_m_s: float) -> float:
+        """T for a step begun at commanded speed `speed_m_s` (the cadence schedule), in s to
+        1 ms."""
+        weight = _schedule_weight(self.cadence_schedule_m_s, speed_m_s)
+        slow, fast = self.step_duration_s, self.fast_step_duration_s
+        return round(slow + weight * (fast - slow), 3)
+
+
+def _schedule_weight(schedule_m_s: tuple[float, float], speed_m_s: float) -> float:
+    """0 up to the schedule's lower |speed|, 1 from its upper, linear in between."""
+    low, high = schedule_m_s
+    return min(max((abs(speed_m_s) - low) / (high - low), 0.0), 1.0)
+
+
+@dataclass(frozen=True)
+class StepShape:
+    """What depends on a step's duration T: its H-LIP (orbit, prediction, the slow and fast
+    poles' gains) and the swing foot's lift, whose strike velocity scales with 1/T."""
+
+    hlip: Hlip
+    gains: tuple[tuple[float, float], tuple[float, float]]
+    lift: Bezier
+
+    @classmethod
+    def build(cls, params: GaitParams, step_duration_s: float) -> "StepShape":
+        slow = Hlip(params.com_height_m, step_duration_s, poles=params.step_to_step_poles)
+        fast = Hlip(params.com_height_m, step_duration_s, poles=params.fast_step_to_step_poles)
+        # b'(1) = 5 (α5 − α4) = −v_td T   =>   α4 = v_td T / 5
+        strike = params.touchdown_velocity_m_s * step_duration_s / 5.0
+        peak = 1.6 * params.swing_height_m  # the mid-step value of [0, 0, a, a, ~0, 0] is a·0.625
+        return cls(slow, (slow.gain, fast.gain), Bezier([0.0, 0.0, peak, peak, strike, 0.0]))
 
 
 @dataclass(frozen=True, slots=True)
@@ -113,6 +156,7 @@ class GaitState:
     stance: str
     step_start_s: float
     swing_start_x_m: float
+    step_duration_s: float
     speed_m_s: float = 0.0
     speed_correction_m_s: float = 0.0
     step_start_com_x_m: float = 0.0
@@ -128,17 +172,8 @@ class GaitPlanner:
         self.params = params
         self.feet = dict(feet)
         self.torso_frame = torso_frame
-        self.hlip = Hlip(
-            params.com_height_m, params.step_duration_s, poles=params.step_to_step_poles
-        )
-        fast = Hlip(
-            params.com_height_m, params.step_duration_s, poles=params.fast_step_to_step_poles
-        )
-        self._gains = (self.hlip.gain, fast.gain)
-        # b'(1) = 5 (α5 − α4) = −v_td T   =>   α4 = v_td T / 5
-        strike = params.touchdown_velocity_m_s * params.step_duration_s / 5.0
-        peak = 1.6 * params.swing_height_m  # the mid-step value of [0, 0, a, a, ~0, 0] is a·0.625
-        self._lift = Bezier([0.0, 0.0, peak, peak, strike, 0.0])
+        self._shapes: dict[float, StepShape] = {}
+        """StepShape by step duration (the cadence schedule's 1 ms grid)."""
         ease = params.swing_x_ease
         self._advance = Bezier([0.0, 0.0, ease, 1.0 - ease, 1.0, 1.0])
         self._held = {  # constant set points, built once (read-only arrays)
@@ -156,6 +191,18 @@ class GaitPlanner:
         return self.state.stance
 
     @property
+    def hlip(self) -> Hlip:
+        """The current step's H-LIP (before walking: the slowest cadence's)."""
+        return self._shape().hlip
+
+    def _shape(self) -> StepShape:
+        duration = self.params.step_duration_s if self.state is None else self.state.step_duration_s
+        shape = self._shapes.get(duration)
+        if shape is None:
+            shape = self._shapes[duration] = StepShape.build(self.params, duration)
+        return shape
+
+    @property
     def swing(self) -> str:
         return "right" if self.stance == "left" else "left"
 
@@ -165,6 +212,7 @@ class GaitPlanner:
             stance,
             time_s,
             self._swing_x(terms, stance),
+            self.params.step_duration_s,
             step_start_com_x_m=float(terms.com_position[0]),
         )
 
@@ -175,15 +223,15 @@ class GaitPlanner:
         )
 
     def gain(self, speed_m_s: float) -> tuple[float, float]:
-        """K at commanded speed `speed_m_s`: the slow and fast poles' gains blended."""
-        low, high = self.params.pole_schedule_m_s
-        weight = min(max((abs(speed_m_s) - low) / (high - low), 0.0), 1.0)
-        (slow_p, slow_v), (fast_p, fast_v) = self._gains
+        """K at commanded speed `speed_m_s` for the current step's T: the slow and fast poles'
+        gains blended."""
+        weight = _schedule_weight(self.params.pole_schedule_m_s, speed_m_s)
+        (slow_p, slow_v), (fast_p, fast_v) = self._shape().gains
         return slow_p + weight * (fast_p - slow_p), slow_v + weight * (fast_v - slow_v)
 
     def phase(self, time_s: float) -> float:
         assert self.state is not None
-        return (time_s - self.state.step_start_s) / self.params.step_duration_s
+        return (time_s - self.state.step_start_s) / self.state.step_duration_s
 
     def update(
         self,
@@ -246,27 +294,29 @@ class GaitPlanner:
         new_stance = self.swing
         state.stance = new_stance
         state.step_start_s = time_s
+        state.step_duration_s = self.params.step_duration_at(state.speed_m_s)
         state.swing_start_x_m = self._swing_x(terms, new_stance)
 
     def _desired(self, time_s: float, s: float, terms: ModelTerms) -> dict[str, Desired]:
         state, params = self.state, self.params
         assert state is not None
+        hlip, duration = self._shape().hlip, state.step_duration_s
         p, v = self._com_relative(terms)
-        remaining = max(params.step_duration_s * (1.0 - s), 0.0)
-        p_pre, v_pre = self.hlip.predict(p, v, remaining)
+        remaining = max(duration * (1.0 - s), 0.0)
+        p_pre, v_pre = hlip.predict(p, v, remaining)
         reference = state.speed_m_s + state.speed_correction_m_s
-        target = self.hlip.step_length(p_pre, v_pre, reference, self.gain(state.speed_m_s))
+        target = hlip.step_length(p_pre, v_pre, reference, self.gain(state.speed_m_s))
         longest = params.max_step_length_m
         state.target_m = min(max(target, -longest), longest)
-        rate = 1.0 / params.step_duration_s
+        rate = 1.0 / duration
         b, db, ddb = self._advance(s)
         span = state.target_m - state.swing_start_x_m
         if s <= 1.0:
-            lift, dlift, ddlift = self._lift(s)
+            lift, dlift, ddlift = self._shape().lift(s)
             z, dz, ddz = lift[0], dlift[0] * rate, ddlift[0] * rate**2
         else:  # late: keep striking down until the contact switch closes
             dz = -params.touchdown_velocity_m_s
-            z, ddz = dz * (s - 1.0) * params.step_duration_s, 0.0
+            z, ddz = dz * (s - 1.0) * duration, 0.0
         swing = Desired(
             np.array([state.swing_start_x_m + span * b[0], z]),
             np.array([span * db[0] * rate, dz]),

@@ -154,12 +154,17 @@ class OutputQpController:
         self.grf_row_count = self._pyramid_rows * len(robot.description.contact_points)
 
     def compute(
-        self, terms: ModelTerms, desired: Mapping[str, Desired], contacts: Sequence[str]
+        self,
+        terms: ModelTerms,
+        desired: Mapping[str, Desired],
+        contacts: Sequence[str],
+        derating: FloatArray | None = None,
     ) -> ControlResult:
         """Torques for one tick: task terms, the controller's objective, the shared torque-rate
-        cost, GRF rows and torque bounds, then the solve (or the fallback)."""
+        cost, GRF rows and torque bounds, then the solve (or the fallback). `derating`: the
+        fraction of each joint's current limit its driver allows now (thermal; None: all)."""
         start = time.perf_counter()
-        task = self.task_terms(terms, desired, contacts)
+        task = self.task_terms(terms, desired, contacts, derating)
         problem = self.problem
         problem.reset()
         clf_value = self._add_objective(problem, task)
@@ -191,7 +196,11 @@ class OutputQpController:
         )
 
     def task_terms(
-        self, terms: ModelTerms, desired: Mapping[str, Desired], contacts: Sequence[str]
+        self,
+        terms: ModelTerms,
+        desired: Mapping[str, Desired],
+        contacts: Sequence[str],
+        derating: FloatArray | None = None,
     ) -> TaskTerms:
         """All outputs stacked once (RD1 rows, then RD2), so that A and L_f are one product
         each: A = J Ā, L_f = J b̄ + J̇v − [ẏ1ᵈ; ÿ2ᵈ]."""
@@ -203,7 +212,7 @@ class OutputQpController:
         grf_matrix, grf_bound = grf_rows(
             dynamics, len(contacts), self.contact_axes, self.friction_coefficient
         )
-        lower, upper = self._torque_bounds_nm(terms, dynamics)
+        lower, upper = self._torque_bounds_nm(terms, dynamics, derating)
         return TaskTerms(
             y.jacobian @ dynamics.accel_matrix,
             y.jacobian @ dynamics.accel_offset + y.drift - target,
@@ -218,19 +227,20 @@ class OutputQpController:
         )
 
     def _torque_bounds_nm(
-        self, terms: ModelTerms, dynamics: ConstrainedDynamics
+        self, terms: ModelTerms, dynamics: ConstrainedDynamics, derating: FloatArray | None
     ) -> tuple[FloatArray, FloatArray]:
-        """The envelope at the joint speeds the command will meet. With a command latency L
-        (the I/O path applies this tick's torque L later, at its driver's speed then), the
-        speeds are predicted with the torque being applied now: ω + L·(Ā τ_prev + b̄), and the
-        bounds hold at both the measured and the predicted speed (their intersection)."""
+        """The envelope, thermally derated, at the joint speeds the command will meet. With a
+        command latency L (the I/O path applies this tick's torque L later, at its driver's
+        speed then), the speeds are predicted with the torque being applied now:
+        ω + L·(Ā τ_prev + b̄), and the bounds hold at both the measured and the predicted speed
+        (their intersection)."""
         joints = self.robot.actuated_v_index
         omega = terms.v[joints]
-        lower, upper = self.envelope.bounds(omega)
+        lower, upper = self.envelope.bounds(omega, derating)
         if self.command_latency_s > 0.0:
             accel = dynamics.accel_matrix @ self.fallback.last_good + dynamics.accel_offset
             later_lower, later_upper = self.envelope.bounds(
-                omega + self.command_latency_s * accel[joints]
+                omega + self.command_latency_s * accel[joints], derating
             )
             lower, upper = np.maximum(lower, later_lower), np.minimum(upper, later_upper)
         return lower, upper

@@ -71,8 +71,10 @@ class WalkBrain:
         terms: ModelTerms,
         joint_velocity_rad_s: FloatArray,
         contact: Mapping[str, bool],
+        derating: FloatArray | None = None,
     ) -> WalkTick:
-        """This tick's record, torques (N·m, actuated order) included; it is kept in `ticks`."""
+        """This tick's record, torques (N·m, actuated order) included; it is kept in `ticks`.
+        `derating`: each joint's thermal derating as its driver reported it (None: none)."""
         config, walker = self.config, self.walker
         started = time.perf_counter()
         joint_q = terms.q[self.robot.actuated_q_index]
@@ -82,7 +84,9 @@ class WalkBrain:
             self.standing = False
             walker.start(time_s, terms, stance="left")
         if self.standing:
-            lower, upper = walker.controllers["left"].envelope.bounds(joint_velocity_rad_s)
+            lower, upper = walker.controllers["left"].envelope.bounds(
+                joint_velocity_rad_s, derating
+            )
             pd = config.standby_kp_nm_per_rad * (self._standby_q - joint_q) - (
                 config.standby_kd_nm_s_per_rad * joint_velocity_rad_s
             )
@@ -93,7 +97,8 @@ class WalkBrain:
             at_s, state = time_s, terms
             if self.predicting:
                 at_s, state = time_s + self.command_latency_s, self._predicted(terms)
-            step = walker.step(at_s, config.dt_s, config.target_speed_m_s(at_s), state, contact)
+            target_m_s = config.target_speed_m_s(at_s)
+            step = walker.step(at_s, config.dt_s, target_m_s, state, contact, derating)
             tau = step.torque_nm
             task, diag = step.result.task, step.result.diagnostics
             desired = np.concatenate(

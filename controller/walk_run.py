@@ -33,9 +33,9 @@ class Push(BaseModel):
     body: str = "torso"
     phase: float | None = Field(None, ge=0, lt=1)
     """None: the push starts at `time_s`. A fraction of a step: it starts that fraction of the
-    gait's `step_duration_s` after the first touchdown (a contact switch closing) at or after
-    `time_s`, so it meets every controller at the same phase of its step, however each
-    times its steps."""
+    gait's `step_duration_s` (the slow cadence's) after the first touchdown (a contact switch
+    closing) at or after `time_s`, so it meets every controller at the same phase of its step,
+    however each times its steps."""
 
 
 class SpeedStep(BaseModel):

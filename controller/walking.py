@@ -17,7 +17,7 @@ from controller.outputs import ComHeight, FramePitch, Output, RelativePosition
 from controller.qp import make_backend
 from controller.robot_model import ModelTerms, RobotModel
 from controller.settings import WALKING_OUTPUT_NAMES, ControllerSettings
-from controller.task import ControlResult, OutputQpController
+from controller.task import ControlResult, FloatArray, OutputQpController
 from controller.trajectories import Desired
 from controller.tsc_qp import TscQp
 from motor_models.envelope import TorqueEnvelope
@@ -81,12 +81,14 @@ class WalkingController:
         target_speed_m_s: float,
         terms: ModelTerms,
         contact: Mapping[str, bool],
+        derating: FloatArray | None = None,
     ) -> WalkingTick:
+        """`derating`: the joints' thermal derating (`OutputQpController.compute`)."""
         swing = self.planner.swing
         desired = self.planner.update(time_s, dt_s, target_speed_m_s, terms, contact[swing])
         stance = self.planner.stance
         controller = self.controllers[stance]
-        result = controller.compute(terms, desired, [self.feet[stance]])
+        result = controller.compute(terms, desired, [self.feet[stance]], derating)
         # both domains fall back from the torque applied last, not from a stale one of their own
         self.controllers[self.planner.swing].fallback.last_good = result.torque_nm.copy()
         return WalkingTick(result.torque_nm, result, desired, stance, self.planner.phase(time_s))

@@ -103,12 +103,19 @@ class MotorSpec(_Strict):
         return self.gear_ratio**2 * self.rotor_inertia_kg_m2
 
     def with_peak_torque(self, peak_nm: float) -> "MotorSpec":
-        """This actuator with `peak_nm` as its peak torque in both directions, everything else
-        kept (knee and no-load speeds, an explicit braking limit): what-if studies of how much
-        torque a gait needs. An MIT torque range below the new peak is widened to carry it.
-        Validated like a file: a peak below the continuous torque is a ValueError."""
+        """A variant of this actuator with `peak_nm` as its peak torque in both directions:
+        what-if studies of how much torque a gait needs. The knee and no-load speeds and an
+        explicit braking limit are kept; the continuous torque and the thermal model's torque
+        constant scale with the peak (s = peak_nm / the positive peak), as for a longer stack
+        of the same motor: a torque takes 1/s of the current, so its copper loss falls as 1/s²
+        and the torque held forever at the derating start, the continuous one, rises as s. An
+        MIT torque range below the new peak is widened to carry it. Validated like a file."""
         data = self.model_dump()
         data["name"] = f"{self.name}@{peak_nm:g}Nm"
+        scale = peak_nm / self.envelope.positive.peak_torque_nm
+        data["envelope"]["continuous_torque_nm"] *= scale
+        if data["thermal"] is not None:
+            data["thermal"]["torque_constant_nm_per_a"] *= scale
         for side in ("positive", "negative"):
             if data["envelope"][side] is not None:
                 data["envelope"][side]["peak_torque_nm"] = peak_nm

@@ -34,17 +34,31 @@ def test_rabbit_actuator_is_in_the_literature_band() -> None:
     assert spec.reflected_inertia_kg_m2 == pytest.approx(0.83, abs=1e-3)
 
 
-def test_a_stronger_variant_changes_the_peak_only_and_stays_valid() -> None:
+@pytest.mark.parametrize("peak_nm", [70.0, 150.0])
+def test_a_peak_torque_variant_is_the_same_motor_scaled(peak_nm: float) -> None:
+    """A variant is a longer or shorter stack of the same motor: speeds kept, the continuous
+    torque and the torque constant scaled with the peak, so the rated torque still settles the
+    winding at the derating start and a given torque heats it 1/s² as much."""
     spec = default_catalog()["RABBIT-HD50"]
-    strong = spec.with_peak_torque(150.0)
-    assert strong.name == "RABBIT-HD50@150Nm"
-    assert strong.envelope.positive.peak_torque_nm == 150.0
-    assert strong.envelope.negative_or_mirror.peak_torque_nm == 150.0
+    variant = spec.with_peak_torque(peak_nm)
+    scale = peak_nm / 90.0
+    assert variant.name == f"RABBIT-HD50@{peak_nm:g}Nm"
+    assert variant.envelope.positive.peak_torque_nm == peak_nm
+    assert variant.envelope.negative_or_mirror.peak_torque_nm == peak_nm
     knee_and_no_load = ("knee_speed_rad_s", "no_load_speed_rad_s")
     for field in knee_and_no_load:
-        assert getattr(strong.envelope.positive, field) == getattr(spec.envelope.positive, field)
-    assert isinstance(strong.protocol, MitProtocol) and strong.protocol.torque_max_nm == 150.0
-    assert strong.thermal == spec.thermal and strong.gear_ratio == spec.gear_ratio
+        assert getattr(variant.envelope.positive, field) == getattr(spec.envelope.positive, field)
+    assert isinstance(variant.protocol, MitProtocol)
+    assert variant.protocol.torque_max_nm == max(100.0, peak_nm)
+    assert variant.gear_ratio == spec.gear_ratio
+    assert variant.envelope.continuous_torque_nm == pytest.approx(40.0 * scale)
+    assert spec.thermal is not None and variant.thermal is not None
+    assert variant.thermal.torque_constant_nm_per_a == pytest.approx(4.0 * scale)
+    rated = variant.thermal.steady_state_torque_nm(variant.thermal.derating_start_c)
+    assert rated == pytest.approx(spec.thermal.steady_state_torque_nm(90.0) * scale)
+
+
+def test_an_asymmetric_variant_keeps_its_braking_limit() -> None:
     asymmetric = default_catalog()["AK80-9"].model_copy(
         update={
             "envelope": EnvelopeParams(
@@ -66,8 +80,8 @@ def test_a_stronger_variant_changes_the_peak_only_and_stays_valid() -> None:
     assert weaker.envelope.negative.peak_torque_nm == 10.0
     assert weaker.envelope.negative.braking_torque_nm == 12.0  # an explicit limit is kept
     assert isinstance(weaker.protocol, MitProtocol) and weaker.protocol.torque_max_nm == 18.0
-    with pytest.raises(ValueError, match=r"continuous_torque_nm .* exceeds"):
-        spec.with_peak_torque(30.0)  # below its 40 N·m continuous torque
+    with pytest.raises(ValueError, match="greater than 0"):
+        asymmetric.with_peak_torque(-5.0)
 
 
 def test_thermal_continuous_torque_is_consistent_with_rated() -> None:

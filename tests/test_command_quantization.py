@@ -10,7 +10,7 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from hil.config.wiring import WiredJoint
-from hil.robot.motor_client import MotorClient, make_client
+from hil.robot.motor_client import MotorClient, make_client, reported_derating
 from motor_models.catalog import default_catalog
 from motor_models.envelope import TorqueEnvelope
 from motor_models.firmware import DriverFirmware, JointMeasurement, make_firmware
@@ -113,3 +113,43 @@ def test_clips_are_split_by_cause_and_add_up() -> None:
     counters = driver.counters
     assert (counters.clipped_speed_changed, counters.clipped_over_envelope) == (1, 1)
     assert counters.clipped == counters.clipped_speed_changed + counters.clipped_over_envelope
+
+
+@pytest.mark.parametrize("winding_c", [95.4, 104.6, 119.0])
+def test_bounds_derated_at_the_reported_temperature_are_not_clipped(winding_c: float) -> None:
+    """A hot winding: the driver derates its envelope; the bounds the controller derives from
+    the temperature its reply reports (a whole °C) are inside the driver's, so commands at them
+    are applied unclipped, where the nominal bounds would be clipped."""
+    joint = _wired("RABBIT-HD50", 1)
+    client = make_client(joint)
+    driver = make_firmware(joint.motor, joint.can_id)
+    hot = JointMeasurement(0.0, 0.0, winding_c)
+    for frame in driver.step(0.0, hot, client.enable_frames()).replies:
+        if client.accepts(frame):
+            client.handle(frame)
+    assert client.state is not None and client.state.temperature_c == round(winding_c)
+    derating = reported_derating(joint, client.state)
+    assert joint.motor.thermal is not None
+    assert derating == pytest.approx(joint.motor.thermal.derating(round(winding_c) + 0.5))
+    envelope = TorqueEnvelope([joint_envelope_params(joint, joint.motor.envelope)])
+    lower, upper = envelope.joint_bounds(0.0, derating)
+    for k, tau in enumerate((lower, upper), start=1):
+        step = driver.step(0.001 * k, hot, client.torque_frames(tau, (lower, upper)))
+        assert lower - 1e-9 <= step.torque_nm <= upper + 1e-9
+        assert step.torque_nm == pytest.approx(tau, abs=0.05)
+    assert driver.counters.clipped == 0
+    nominal_lower, nominal_upper = envelope.joint_bounds(0.0)
+    driver.step(0.01, hot, client.torque_frames(nominal_upper, (nominal_lower, nominal_upper)))
+    assert driver.counters.clipped == 1
+
+
+def test_a_cool_or_silent_motor_is_not_derated() -> None:
+    odrive = _wired("ODrive-D6374", 1)
+    assert reported_derating(odrive, None) == 1.0
+    mit = _wired("RABBIT-HD50", 1)
+    assert reported_derating(mit, None) == 1.0
+    client = make_client(mit)
+    driver = make_firmware(mit.motor, mit.can_id)
+    for frame in driver.step(0.0, JointMeasurement(0.0, 0.0, 40.0), client.enable_frames()).replies:
+        client.handle(frame)
+    assert reported_derating(mit, client.state) == 1.0

@@ -226,6 +226,24 @@ def test_torque_bounds_hold_when_they_bind() -> None:
     assert upper[0] == pytest.approx(90.0 * (10.0 - 6.0) / 6.0)  # 60 N·m at 6 rad/s
 
 
+def test_derated_bounds_bind_the_qp() -> None:
+    """Hot windings (`derating` < 1): the QP's bounds are the envelope derated joint by joint,
+    and the torques stay inside them."""
+    robot, outputs = hung()
+    tsc = TscQp(robot, [], outputs, RABBIT_ENVELOPE, TscSettings(kp2=400.0, kd2=40.0))
+    q, v = np.zeros(4), np.array([0.5, -0.5, 0.3, 0.8])
+    derating = np.array([0.5, 1.0, 0.25, 0.0])
+    desired = {"joints": constant([1.5, -1.5, 1.5, -1.5])}
+    result = tsc.compute(robot.compute(q, v), desired, [], derating)
+    lower, upper = RABBIT_ENVELOPE.bounds(v, derating)
+    np.testing.assert_allclose(result.task.tau_lower_nm, lower)
+    np.testing.assert_allclose(result.task.tau_upper_nm, upper)
+    assert upper[0] == pytest.approx(45.0) and upper[1] == pytest.approx(90.0)
+    tau = result.torque_nm
+    assert np.all(tau <= upper + 1e-6) and np.all(tau >= lower - 1e-6)
+    assert np.isclose(tau[0], 45.0, atol=1e-4) and tau[3] == pytest.approx(0.0, abs=1e-6)
+
+
 def _late_torques_outside_the_envelope(latency_s: float) -> tuple[int, int]:
     """Hung walker driven hard at 1 kHz, each torque applied one tick after the state it was
     computed from (the HIL path): (ticks whose applied torque was outside the envelope at the

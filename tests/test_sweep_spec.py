@@ -110,7 +110,7 @@ def test_a_base_file_with_a_relative_wiring_path_resolves_from_that_file(tmp_pat
         ("zip: [{walk.speed_m_s: [0.5], walk.hold_s: [1, 2]}]\n", "zip.0: lists of different"),
         ("axes: {walk.speed_m_s: []}\n", "an axis has no values"),
         ("axis: {walk.speed_m_s: [1]}\n", "axis: Extra inputs are not permitted"),
-        ("axes: {motors.peak_torque_nm: [10]}\n", "motors.peak_torque_nm:"),
+        ("axes: {motors.peak_torque_nm: [-10]}\n", "motors.peak_torque_nm"),
         ("axes: {rig.lockstep_motors: [[left_nose]]}\n", "left_nose not a joint"),
         ("base: missing.yaml\n", "missing.yaml: cannot read: no such file"),
     ],

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 import configs
-from controller.gait import GaitParams, GaitPlanner
+from controller.gait import GaitParams, GaitPlanner, StepShape
 from controller.hlip import Hlip
 from controller.qp.backends import OsqpBackend, ProxqpBackend
 from controller.settings import ControllerSettings
@@ -71,15 +71,30 @@ def test_deadbeat_step_settles_the_lip_velocity_in_one_step() -> None:
     assert v_next == pytest.approx(v_star, rel=1e-12)
 
 
-def test_swing_height_lifts_and_strikes_at_the_planned_end() -> None:
+@pytest.mark.parametrize("step_s", [0.42, 0.37])
+def test_swing_height_lifts_and_strikes_at_the_planned_end(step_s: float) -> None:
     params = GaitParams()
-    planner = GaitPlanner(params, {"left": "left_foot", "right": "right_foot"}, "imu")
-    z0, dz0, _ = planner._lift(0.0)
-    z1, dz1, _ = planner._lift(1.0)
+    lift = StepShape.build(params, step_s).lift
+    z0, dz0, _ = lift(0.0)
+    z1, dz1, _ = lift(1.0)
     assert z0[0] == 0.0 and dz0[0] == 0.0 and z1[0] == pytest.approx(0.0, abs=1e-15)
-    assert dz1[0] / params.step_duration_s == pytest.approx(-params.touchdown_velocity_m_s)
-    peak = max(planner._lift(s)[0][0] for s in np.linspace(0, 1, 101))
+    assert dz1[0] / step_s == pytest.approx(-params.touchdown_velocity_m_s)
+    peak = max(lift(s)[0][0] for s in np.linspace(0, 1, 101))
     assert peak == pytest.approx(params.swing_height_m, rel=0.05)
+
+
+def test_the_cadence_rises_with_speed() -> None:
+    """T is `step_duration_s` up to the schedule's lower speed, the fast one from its upper,
+    linear between (to 1 ms), both directions."""
+    params = GaitParams(
+        step_duration_s=0.42, fast_step_duration_s=0.36, cadence_schedule_m_s=(1.0, 1.2)
+    )
+    assert [params.step_duration_at(v) for v in (0.0, 0.5, 1.0, -1.0)] == [0.42] * 4
+    assert [params.step_duration_at(v) for v in (1.2, 1.5, -1.3)] == [0.36] * 3
+    assert params.step_duration_at(1.1) == pytest.approx(0.39)
+    assert params.step_duration_at(1.0437) == 0.407
+    with pytest.raises(ValueError, match="cadence_schedule_m_s"):
+        GaitParams(cadence_schedule_m_s=(1.2, 1.0))
 
 
 @pytest.mark.parametrize(("ease", "peak"), [(0.0, 5.77), (0.14, 4.83)])

@@ -41,6 +41,20 @@ class MotorState:
     """The driver's fault, None when it reports none."""
 
 
+REPORTED_TEMPERATURE_MARGIN_C = 0.5
+"""A reply's temperature is a whole °C (rounded): the winding may be up to 0.5 °C hotter."""
+
+
+def reported_derating(joint: WiredJoint, state: MotorState | None) -> float:
+    """The fraction of its current limit the joint's driver allows at the temperature its last
+    reply reported (at the hottest the rounded figure allows), the driver's own derating law
+    (`motor_models.thermal`); 1 where the motor has no thermal model or reports no temperature."""
+    thermal = joint.motor.thermal
+    if thermal is None or state is None or state.temperature_c is None:
+        return 1.0
+    return thermal.derating(state.temperature_c + REPORTED_TEMPERATURE_MARGIN_C)
+
+
 def _finite(joint: WiredJoint, tau_joint_nm: float) -> float:
     if not math.isfinite(tau_joint_nm):
         raise HilError(f"joint {joint.joint!r}: torque command {tau_joint_nm} not finite")

@@ -22,7 +22,7 @@ from controller.walk_run import WalkConfig, WalkTick
 from hil.config.wiring import Wiring
 from hil.histogram import Histogram
 from hil.robot.link_health import DEFAULT_STALE_LIMIT_S, LinkHealth
-from hil.robot.motor_client import MotorClient, make_client
+from hil.robot.motor_client import MotorClient, make_client, reported_derating
 from hil.runtime.node import NODE_RECORDS
 from motor_models.errors import ProtocolError
 from motor_models.frames import CanFrame, FrameLike
@@ -286,7 +286,10 @@ class ControllerNode:
         terms = self.brain.robot.compute(q, v)
         estimated = time.perf_counter()
         contact = {side: self.contact.contact[i] for side, i in self._contact_index.items()}
-        walk = self.brain.tick(time_s, terms, joint_qd, contact)
+        derating = np.array(
+            [reported_derating(c.joint, s) for c, s in zip(clients, states, strict=True)]
+        )
+        walk = self.brain.tick(time_s, terms, joint_qd, contact, derating)
         tau = walk.torque_nm
         done = time.perf_counter()
         positions = np.array([s.position_rad for s in states if s is not None])
