@@ -30,7 +30,8 @@ Each step lasts T (single support only). With s = (t − t_step)/T:
   `cadence_schedule_m_s[1]`, linear in between (rounded to 1 ms). The H-LIP orbit's step is
   u* = v T, so at 1.2 m/s 0.42 s asks for 0.50 m steps and the law's corrections reach the
   0.62 m limit: over the HIL path the CLF-QP's steps then alternated 0.11 / 0.62 m until it
-  fell into walking backward; with 0.37 s (u* = 0.44 m) it walked 1.0 m/s over 20 s.
+  fell into walking backward. With 0.40 s (u* = 0.48 m) both controllers walk 1.2 m/s for
+  60 s within 10% on a 120 N·m actuator (0.37 s held the TSC-QP but not the CLF-QP).
 - Step-to-step gain scheduled on the commanded speed |v_cmd|: K is the slow poles' gain up to
   `pole_schedule_m_s[0]`, the fast poles' from `pole_schedule_m_s[1]`, and linear in between.
   The walker's step-to-step map departs from the H-LIP's most at speed: over the HIL path, at
@@ -70,7 +71,7 @@ class GaitParams(BaseModel):
     com_height_m: float = Field(0.64, gt=0.2, lt=1.5)
     torso_pitch_rad: float = Field(0.22, ge=-0.5, le=0.5)
     step_duration_s: float = Field(0.42, gt=0.1, lt=2.0)
-    fast_step_duration_s: float = Field(0.37, gt=0.1, lt=2.0)
+    fast_step_duration_s: float = Field(0.40, gt=0.1, lt=2.0)
     """The step duration from the upper end of `cadence_schedule_m_s`."""
     cadence_schedule_m_s: tuple[float, float] = (1.0, 1.2)
     """|Commanded speed| over which T moves linearly from `step_duration_s` to the fast one."""

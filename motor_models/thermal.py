@@ -76,6 +76,8 @@ class ThermalModel:
         self._tau_th_s = np.array([p.thermal_time_constant_s for p in params])
         self._ambient_c = np.array([p.ambient_temperature_c for p in params])
         self.temperature_c = self._ambient_c.copy()
+        self.hottest_c = self._ambient_c.copy()
+        """Each winding's hottest temperature so far (°C)."""
 
     def step(self, tau_nm: ArrayLike, dt_s: float) -> FloatArray:
         """Advance by dt with the torques held constant; returns the new temperatures (°C)."""
@@ -84,6 +86,7 @@ class ThermalModel:
         decay = np.exp(-dt_s / self._tau_th_s)
         temperature_c: FloatArray = steady_c + (self.temperature_c - steady_c) * decay
         self.temperature_c = temperature_c
+        np.maximum(self.hottest_c, temperature_c, out=self.hottest_c)
         return temperature_c
 
     def derating(self) -> FloatArray:

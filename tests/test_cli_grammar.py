@@ -72,4 +72,5 @@ def test_json_dash_puts_the_document_alone_on_stdout(tmp_path: Path) -> None:
     assert result.exit_code == 0, result.output
     document = json.loads(result.stdout)  # nothing else: no table, no "wrote" lines
     assert document["outcome"] == "walked" and document["simulated_s"] == 0.2
+    assert 25.0 <= document["hottest_winding_c"] < 30.0 and document["least_derating"] == 1.0
     assert f"wrote {log}" in result.stderr

@@ -1,12 +1,17 @@
 """`hil run`: the main job's command line (in-process virtual bus, lock-step)."""
 
 from pathlib import Path
+from types import SimpleNamespace
 
 import can
 from click.testing import CliRunner
 
 import configs
 from hil.cli import cli
+from hil.cli.summary import windings_row
+from hil.rig.node import DriverEnd
+from motor_models.catalog import default_catalog
+from motor_models.firmware.base import DriverCounters
 
 
 def test_run_walks_and_prints_the_summary(tmp_path: Path) -> None:
@@ -23,6 +28,8 @@ def test_run_walks_and_prints_the_summary(tmp_path: Path) -> None:
         "tick compute",
         "frames (controller)",
         "torque clipped",
+        "windings ",
+        "no driver derated",
         "RMS com_height",
         "distance",
     ):
@@ -133,3 +140,23 @@ def test_run_takes_the_wiring_as_walk_does(tmp_path: Path) -> None:
     assert result.exit_code == 0, result.output
     assert {f.channel for f in can.LogReader(str(log))} == {"can0"}
     assert "running: 100%" in result.stderr
+
+
+def test_the_windings_row_names_the_hottest_winding_and_its_derating() -> None:
+    thermal = default_catalog()["RABBIT-HD50"].thermal
+    assert thermal is not None
+
+    def end(joint: str, hottest_c: float) -> DriverEnd:
+        derating = thermal.derating(hottest_c)
+        return DriverEnd(
+            joint, "can0", 1, True, False, 0.0, 0.0, 0.0, DriverCounters(), hottest_c, derating
+        )
+
+    hot = SimpleNamespace(drivers=[end("left_hip", 80.0), end("right_knee", 97.0)])
+    assert windings_row(hot) == (  # type: ignore[arg-type]
+        "hottest 97.0 °C (right_knee), its driver derated to 77% of its current limit; "
+        "1 of 2 drivers derated"
+    )
+    cool = SimpleNamespace(drivers=[end("left_hip", 41.5)])
+    assert windings_row(cool) == "hottest 41.5 °C (left_hip), no driver derated"  # type: ignore[arg-type]
+    assert windings_row(SimpleNamespace(drivers=[])) is None  # type: ignore[arg-type]

@@ -29,6 +29,18 @@ def test_converges_to_steady_state() -> None:
     np.testing.assert_allclose(model.temperature_c, [85.0, 25.0], atol=1e-6)
 
 
+def test_the_hottest_temperature_is_kept_as_the_winding_cools() -> None:
+    model = ThermalModel([PARAMS, PARAMS])
+    for _ in range(200):
+        model.step([40.0, 0.0], dt_s=1.0)
+    peak = model.temperature_c.copy()
+    for _ in range(200):
+        model.step([0.0, 0.0], dt_s=1.0)
+    assert model.temperature_c[0] < peak[0] - 30.0
+    np.testing.assert_array_equal(model.hottest_c, peak)
+    assert model.hottest_c[1] == 25.0
+
+
 def test_derating_is_linear_between_start_and_max() -> None:
     np.testing.assert_allclose(
         derating([PARAMS] * 4, [25.0, 90.0, 105.0, 130.0]), [1.0, 1.0, 0.5, 0.0]

@@ -47,6 +47,9 @@ def run_document(result: HilResult, run_id: str) -> dict[str, Any]:
         for counter in ("clipped", "clipped_speed_changed", "clipped_over_envelope"):
             document[f"torque_{counter}"] = sum(d.total(counter) for d in rig.drivers)
         document["driver_timeouts"] = sum(d.total("timeouts") for d in rig.drivers)
+        temperatures = [d.hottest_c for d in rig.drivers if d.hottest_c is not None]
+        document["hottest_winding_c"] = max(temperatures, default=None)
+        document["least_derating"] = min(d.least_derating for d in rig.drivers)
     document["simulated_s"] = walk.duration_s
     document["wall_s"] = round(result.wall_s, 3)
     document["errors"] = {role: error.message for role, error in result.errors.items()}

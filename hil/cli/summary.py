@@ -3,6 +3,7 @@ scenario's direct loop beside it."""
 
 import math
 from collections.abc import Sequence
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -18,6 +19,9 @@ from controller.walk_run import (
 from hil.histogram import Histogram, summary_us
 from hil.runtime.node import RSS_AFTER_TICKS, LoopStats
 from hil.runtime.result import HilResult
+
+if TYPE_CHECKING:
+    from hil.rig.node import RigReport
 
 
 def _percentiles_us(values_s: Histogram) -> str:
@@ -200,6 +204,23 @@ def controller_rows(result: HilResult) -> list[tuple[str, str]]:
     return rows
 
 
+def windings_row(rig: "RigReport") -> str | None:
+    """The hottest winding of the run and how far its driver derated (None: no thermal
+    model): a long fast run slows as its drivers derate."""
+    heated = [(d.hottest_c, d) for d in rig.drivers if d.hottest_c is not None]
+    if not heated:
+        return None
+    hottest_c, hottest = max(heated, key=lambda pair: pair[0])
+    text = f"hottest {hottest_c:.1f} °C ({hottest.joint})"
+    if hottest.least_derating >= 1.0:
+        return f"{text}, no driver derated"
+    derated = sum(d.least_derating < 1.0 for _, d in heated)
+    return (
+        f"{text}, its driver derated to {100 * hottest.least_derating:.0f}% of its current "
+        f"limit; {derated} of {len(heated)} drivers derated"
+    )
+
+
 def rig_rows(result: HilResult) -> list[tuple[str, str]]:
     """The drivers' counters, when they zeroed, and (real time) the rig's timing."""
     rig = result.rig
@@ -219,6 +240,9 @@ def rig_rows(result: HilResult) -> list[tuple[str, str]]:
             f"faults {total('faults')}",
         )
     ]
+    windings = windings_row(rig)
+    if windings is not None:
+        rows.append(("windings", windings))
     if rig.unaddressed:
         ids = ", ".join(f"{key} ×{n}" for key, n in sorted(rig.unaddressed.items()))
         rows.append(("frames for no driver", ids))

@@ -77,6 +77,8 @@ def ground_truth(
                 "position_rad": d.position_rad,
                 "velocity_rad_s": d.velocity_rad_s,
                 "counters": asdict(d.counters),
+                "hottest_c": d.hottest_c,
+                "least_derating": d.least_derating,
             }
             for d in report.drivers
         },

@@ -35,6 +35,10 @@ class DriverEnd:
     """Measured at the end, motor frame (what its replies carry)."""
     velocity_rad_s: float
     counters: DriverCounters
+    hottest_c: float | None = None
+    """The winding's hottest temperature over the run (None: no thermal model)."""
+    least_derating: float = 1.0
+    """The driver's current limit at that temperature, as a fraction of the full one."""
 
     def total(self, counter: str) -> int:
         value: int = getattr(self.counters, counter)
@@ -136,6 +140,9 @@ class RigNode:
         ends = []
         for i, (j, d) in enumerate(zip(rig.wiring.joints, rig.drivers, strict=True)):
             m = rig.joint_measurement(i)
+            hottest = None if rig.thermal is None else float(rig.thermal.hottest_c[i])
+            thermal = j.motor.thermal
+            derating = 1.0 if hottest is None or thermal is None else thermal.derating(hottest)
             ends.append(
                 DriverEnd(
                     j.joint,
@@ -147,6 +154,8 @@ class RigNode:
                     m.position_rad,
                     m.velocity_rad_s,
                     d.counters,
+                    hottest,
+                    derating,
                 )
             )
         return ends
