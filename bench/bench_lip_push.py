@@ -10,6 +10,8 @@ old one (the gait's law, its speed at 0.5 m/s: the slow poles), p⁺ = p⁻ − 
 Run: .venv/bin/python -m bench.bench_lip_push
 """
 
+from dataclasses import dataclass
+
 import configs
 from controller.gait import GaitParams
 from controller.hlip import Hlip
@@ -32,16 +34,24 @@ def walker_mass_kg() -> float:
     return RobotModel(wiring.description).total_mass_kg
 
 
-def recovers(hlip: Hlip, max_step_m: float, mass_kg: float, force_n: float, push_s: float) -> bool:
-    """Walk 8 s at 0.5 m/s from the orbit, pushed at mid-step of the third step; True if the mass
-    stays within a metre of its stance foot and ends back near the orbit's speed."""
+@dataclass(frozen=True)
+class Walk:
+    recovered: bool
+    """The mass stayed within a metre of its stance foot and ended near the orbit's speed."""
+    steps: list[tuple[float, float, float]]
+    """(time s, pre-impact velocity m/s, step length m) of each step from the push on."""
+
+
+def walk(hlip: Hlip, max_step_m: float, mass_kg: float, force_n: float, push_s: float) -> Walk:
+    """Walk 8 s at 0.5 m/s from the orbit, pushed `PUSH_PHASE` into the third step."""
     u_star, p_star, v_star = hlip.orbit(SPEED_M_S)
     p, v = p_star - u_star, v_star  # just after a touchdown on the orbit
-    step_start, steps, push_start = 0.0, 0, None
+    step_start, count, push_start = 0.0, 0, None
+    steps: list[tuple[float, float, float]] = []
     for k in range(int(RUN_S / DT_S)):
         t = k * DT_S
         if (
-            steps == 3
+            count == 3
             and push_start is None
             and t - step_start >= PUSH_PHASE * hlip.step_duration_s
         ):
@@ -50,12 +60,14 @@ def recovers(hlip: Hlip, max_step_m: float, mass_kg: float, force_n: float, push
         v += (hlip.lam**2 * p + (force_n / mass_kg if pushing else 0.0)) * DT_S
         p += v * DT_S
         if t - step_start >= hlip.step_duration_s:
-            u = hlip.step_length(p, v, SPEED_M_S)
-            p -= min(max(u, -max_step_m), max_step_m)
-            step_start, steps = t, steps + 1
+            u = min(max(hlip.step_length(p, v, SPEED_M_S), -max_step_m), max_step_m)
+            if push_start is not None:
+                steps.append((t, v, u))
+            p -= u
+            step_start, count = t, count + 1
         if abs(p) > FALLEN_M:
-            return False
-    return abs(v - v_star) < 0.2
+            return Walk(False, steps)
+    return Walk(abs(v - v_star) < 0.2, steps)
 
 
 def main() -> None:
@@ -75,12 +87,14 @@ def main() -> None:
         cells = []
         for duration in PUSH_DURATIONS_S:
             for sign in (1.0, -1.0):
-                ok = recovers(
-                    hlip, gait.max_step_length_m, mass, sign * impulse / duration, duration
-                )
-                cells.append("recovers" if ok else "falls")
+                run = walk(hlip, gait.max_step_length_m, mass, sign * impulse / duration, duration)
+                cells.append("recovers" if run.recovered else "falls")
         row = "".join(f"{c:>10}{d:>11}" for c, d in zip(cells[::2], cells[1::2], strict=True))
         print(f"{impulse:>12.0f}{row}")
+    example = walk(hlip, gait.max_step_length_m, mass, 100.0, 0.3)
+    print("\nits steps after 100 N × 0.3 s forward (time s, pre-impact velocity m/s, step m):")
+    for t, v, u in example.steps[:4]:
+        print(f"{t:8.3f}{v:8.3f}{u:8.3f}")
 
 
 if __name__ == "__main__":

@@ -154,8 +154,8 @@ def test_the_windings_row_names_the_hottest_winding_and_its_derating() -> None:
 
     hot = SimpleNamespace(drivers=[end("left_hip", 80.0), end("right_knee", 97.0)])
     assert windings_row(hot) == (  # type: ignore[arg-type]
-        "hottest 97.0 °C (right_knee), its driver derated to 77% of its current limit; "
-        "1 of 2 drivers derated"
+        "hottest 97.0 °C (right_knee); 1 of 2 drivers derated, right_knee's down to 77% of its "
+        "current limit"
     )
     cool = SimpleNamespace(drivers=[end("left_hip", 41.5)])
     assert windings_row(cool) == "hottest 41.5 °C (left_hip), no driver derated"  # type: ignore[arg-type]

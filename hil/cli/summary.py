@@ -212,12 +212,13 @@ def windings_row(rig: "RigReport") -> str | None:
         return None
     hottest_c, hottest = max(heated, key=lambda pair: pair[0])
     text = f"hottest {hottest_c:.1f} °C ({hottest.joint})"
-    if hottest.least_derating >= 1.0:
+    derated = [d for _, d in heated if d.least_derating < 1.0]
+    if not derated:
         return f"{text}, no driver derated"
-    derated = sum(d.least_derating < 1.0 for _, d in heated)
+    most = min(derated, key=lambda d: d.least_derating)
     return (
-        f"{text}, its driver derated to {100 * hottest.least_derating:.0f}% of its current "
-        f"limit; {derated} of {len(heated)} drivers derated"
+        f"{text}; {len(derated)} of {len(heated)} drivers derated, {most.joint}'s down to "
+        f"{100 * most.least_derating:.0f}% of its current limit"
     )
 
 
