@@ -301,7 +301,8 @@ class GaitPlanner:
     def _desired(self, time_s: float, s: float, terms: ModelTerms) -> dict[str, Desired]:
         state, params = self.state, self.params
         assert state is not None
-        hlip, duration = self._shape().hlip, state.step_duration_s
+        shape, duration = self._shape(), state.step_duration_s
+        hlip = shape.hlip
         p, v = self._com_relative(terms)
         remaining = max(duration * (1.0 - s), 0.0)
         p_pre, v_pre = hlip.predict(p, v, remaining)
@@ -313,7 +314,7 @@ class GaitPlanner:
         b, db, ddb = self._advance(s)
         span = state.target_m - state.swing_start_x_m
         if s <= 1.0:
-            lift, dlift, ddlift = self._shape().lift(s)
+            lift, dlift, ddlift = shape.lift(s)
             z, dz, ddz = lift[0], dlift[0] * rate, ddlift[0] * rate**2
         else:  # late: keep striking down until the contact switch closes
             dz = -params.touchdown_velocity_m_s
