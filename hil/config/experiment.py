@@ -14,7 +14,7 @@ faults:                                # needs bus.timing for bus and node fault
   buses: {"*": {drop_rate: 0.01}}      # per bus, or * for all: drop_rate, corrupt_rate,
   nodes: {controller: {delay_s: 1e-4}} #   delay_s, jitter_s, bus_off: [{start_s, duration_s}]
   drivers: [{joint: left_knee, dead_at_s: 5}]   # or reset_at_s
-motors: {peak_torque_nm: 70}           # what-if: every actuator's peak torque (default: as wired)
+motors: {peak_torque_nm: 70}           # what-if: every actuator's variant of this peak
 rig:                                   # the emulated robot (`hil rig` alone, or in `hil run`)
   lockstep_motors: [left_hip, left_knee]   # the drivers that gate a lock-step tick (default all)
   end_on_fall: true                    # a fall ends the run (default)
@@ -61,8 +61,9 @@ class MotorOverrides(BaseModel):
     model_config = STRICT
 
     peak_torque_nm: float | None = Field(None, gt=0)
-    """Every actuator's peak torque, both directions (`MotorSpec.with_peak_torque`); None: the
-    wiring's motors as they are."""
+    """Every actuator's peak torque, both directions, as a variant of the same motor whose
+    continuous torque and torque constant scale with it (`MotorSpec.with_peak_torque`); None:
+    the wiring's motors as they are."""
 
 
 class Experiment(BaseModel):
