@@ -105,6 +105,66 @@ def test_bytes_follow_the_documented_layout(
     assert (orientation.data, rate.data) == _documented_bytes(sample)
 
 
+def _saturated(message: str, names: tuple[str, ...], values: np.ndarray) -> dict[str, float]:
+    """Each value clamped to its signal's range in the DBC."""
+    signals = [sf.database().get_message_by_name(message).get_signal_by_name(n) for n in names]
+    return {
+        s.name: min(max(float(v), s.minimum), s.maximum)
+        for s, v in zip(signals, values, strict=True)
+    }
+
+
+def _dbc_frames(sample: ImuSample, contact: ContactSample) -> list[bytes]:
+    """The three frames as cantools encodes them from the DBC (the layout's definition), each
+    value saturated to its signal's range first."""
+    db = sf.database()
+    quaternion = ("Quat_W", "Quat_X", "Quat_Y", "Quat_Z")
+    q = _saturated("IMU_Orientation", quaternion, sample.orientation_wxyz)
+    w = _saturated("IMU_Rate", ("Gyro_X", "Gyro_Y", "Gyro_Z"), sample.angular_velocity_rad_s)
+    bits = {f"Contact_{i}": int(i < len(contact.contact) and contact.contact[i]) for i in range(8)}
+    rate = {**w, "Sequence": sample.sequence, "Orientation_Valid": int(sample.orientation_valid)}
+    return [
+        bytes(db.get_message_by_name("IMU_Orientation").encode(q, strict=False)),
+        bytes(
+            db.get_message_by_name("IMU_Rate").encode({**rate, "Status_Reserved": 0}, strict=False)
+        ),
+        bytes(
+            db.get_message_by_name("Foot_Contact").encode({**bits, "Sequence": contact.sequence})
+        ),
+    ]
+
+
+@settings(max_examples=1000)
+@given(
+    q=unit_quaternions,
+    w=st.lists(st.floats(-63.99, 63.99), min_size=3, max_size=3).map(np.array),
+    sequence=sequences,
+    valid=st.booleans(),
+    mask=st.lists(st.booleans(), min_size=0, max_size=8),
+)
+def test_frames_are_the_dbcs_both_ways(
+    q: np.ndarray, w: np.ndarray, sequence: int, valid: bool, mask: list[bool]
+) -> None:
+    """Encoding gives the bytes cantools gives from the DBC, and decoding reads cantools'
+    values back (before the quaternion's renormalization)."""
+    sample, contact = ImuSample(q, w, sequence, valid), ContactSample(tuple(mask), sequence)
+    frames = [*sf.encode_imu(sample), sf.encode_contact(contact)]
+    expected = _dbc_frames(sample, contact)
+    assert [f.data for f in frames] == expected
+    db = sf.database()
+    orientation, rate = (sf.decode_sensor(f, 2) for f in frames[:2])
+    assert isinstance(orientation, ImuOrientation) and isinstance(rate, ImuRate)
+    dbc_q = db.get_message_by_name("IMU_Orientation").decode(expected[0])
+    raw_q = np.array([dbc_q[n] for n in ("Quat_W", "Quat_X", "Quat_Y", "Quat_Z")])
+    assert np.array_equal(orientation.orientation_wxyz, raw_q / np.linalg.norm(raw_q))
+    dbc_rate = db.get_message_by_name("IMU_Rate").decode(expected[1])
+    assert rate.angular_velocity_rad_s.tolist() == [dbc_rate[f"Gyro_{a}"] for a in "XYZ"]
+    assert (rate.sequence, rate.orientation_valid) == (sequence, valid)
+    decoded = sf.decode_sensor(frames[2], 8)
+    assert isinstance(decoded, ContactSample)
+    assert decoded.contact == tuple(mask) + (False,) * (8 - len(mask))
+
+
 @pytest.mark.parametrize("k", [-3, -2, 0, 1, 2, 1000, 32766])
 def test_ties_round_to_even_like_cantools(k: int) -> None:
     w = np.full(3, (k + 0.5) * RATE_STEP)

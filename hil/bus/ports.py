@@ -1,7 +1,8 @@
 """CAN bus adapters: one `BusPort` per logical bus (`can0`, `can1`, … of the wiring file) over
 one of python-can's interfaces, chosen by config, never imported by the nodes directly.
 
-    virtual        python-can's in-process bus: both nodes in one process (threads)
+    virtual        python-can's in-process bus: both nodes in one process (threads); opened as
+                   `LeanVirtualBus`, its cheaper copy per receiver
     udp_multicast  one IPv4 multicast group per logical bus: separate processes, no root
     socketcan      a Linux CAN interface (vcan0, or a real can0): separate processes
 
@@ -24,6 +25,7 @@ from hil.bus.timing.clock import Clock
 from hil.bus.timing.faults import Faults
 from hil.bus.timing.medium import to_message
 from hil.bus.timing.timed_bus import DEFAULT_TX_QUEUE_FRAMES, TimedBus
+from hil.bus.virtual import LeanVirtualBus
 from hil.errors import BusError
 from hil.ports import free_udp_port
 from motor_models.config_io import STRICT
@@ -250,7 +252,11 @@ def _open_timed(
 
 def _open(config: BusConfig, name: str, channel: str, node: str, index: int) -> BusPort:
     try:
-        bus = can.Bus(interface=config.kind, channel=channel, **transport_options(config, index))
+        if config.kind == "virtual":
+            bus: can.BusABC = LeanVirtualBus(channel=channel)
+        else:
+            options = transport_options(config, index)
+            bus = can.Bus(interface=config.kind, channel=channel, **options)
     except (can.CanError, OSError, ValueError) as exc:
         raise _open_error(config, name, channel, exc) from exc
     tag = f"{node}:{os.getpid()}" if config.kind == "udp_multicast" else None

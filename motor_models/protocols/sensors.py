@@ -1,6 +1,8 @@
-"""CAN frames of the rig's sensor nodes (IMU, foot contact), encoded and decoded with cantools
-from the DBC shipped in `motor_models/data/sensors.dbc`, so SavvyCAN, Wireshark or
-`cantools monitor` decode the same frames.
+"""CAN frames of the rig's sensor nodes (IMU, foot contact), as the DBC shipped in
+`motor_models/data/sensors.dbc` lays them out, so SavvyCAN, Wireshark or `cantools monitor`
+decode the same frames. The DBC is the layout's definition; the frames are packed here with
+`struct` (cantools took 6-16 µs a frame, three of them a tick), and the tests hold both to the
+bytes cantools gives from the DBC.
 
 Classic CAN, 11-bit ids, little-endian signals:
 
@@ -21,6 +23,7 @@ non-unit q scales or skews every vector it rotates).
 """
 
 import math
+import struct
 from dataclasses import dataclass
 from functools import cache
 from importlib import resources
@@ -58,11 +61,12 @@ SEQUENCE_MODULUS = 256
 CONTACT_BITS = 8
 ORIENTATION_VALID_BIT = 0x01
 
-_QUAT_MIN, _QUAT_MAX = -32768 * QUATERNION_SCALE, 32767 * QUATERNION_SCALE
-_RATE_MIN, _RATE_MAX = -32768 * RATE_SCALE_RAD_S, 32767 * RATE_SCALE_RAD_S
-_QUAT_SIGNALS = ("Quat_W", "Quat_X", "Quat_Y", "Quat_Z")
-_GYRO_SIGNALS = ("Gyro_X", "Gyro_Y", "Gyro_Z")
-_CONTACT_SIGNALS = tuple(f"Contact_{i}" for i in range(CONTACT_BITS))
+_ORIENTATION = struct.Struct("<4h")
+"""IMU_Orientation: q_w, q_x, q_y, q_z codes."""
+_RATE = struct.Struct("<3hBB")
+"""IMU_Rate: ω codes, sequence, status."""
+_CONTACT = struct.Struct("<BB")
+"""Foot_Contact: mask, sequence."""
 
 
 @cache
@@ -70,16 +74,6 @@ def database() -> Any:
     """The sensor-node DBC, parsed once."""
     with resources.as_file(resources.files("motor_models") / "data" / "sensors.dbc") as path:
         return cantools.database.load_file(str(path))
-
-
-@cache
-def _messages() -> tuple[Any, Any, Any]:
-    db = database()
-    return (
-        db.get_message_by_frame_id(IMU_ORIENTATION_ID),
-        db.get_message_by_frame_id(IMU_RATE_ID),
-        db.get_message_by_frame_id(FOOT_CONTACT_ID),
-    )
 
 
 def _read_only(values: ArrayLike, shape: tuple[int], field: str) -> FloatArray:
@@ -158,8 +152,9 @@ def _finite(values: list[float], field: str) -> None:
             raise ProtocolError(f"{field}[{i}] is not finite ({value})")
 
 
-def _clamp(value: float, lo: float, hi: float) -> float:
-    return lo if value < lo else hi if value > hi else value
+def _code(value: float, scale: float) -> int:
+    """The int16 code of `value` (saturated), rounded half to even as cantools rounds it."""
+    return round(min(max(value / scale, -32768.0), 32767.0))
 
 
 def _check_norm(norm: float, what: str) -> None:
@@ -176,43 +171,32 @@ def encode_imu(sample: ImuSample) -> tuple[CanFrame, CanFrame]:
     Components saturate to the int16 range; NaN/inf, a non-unit quaternion or a counter outside
     0..255 raise ProtocolError naming the field.
     """
-    orientation, rate, _ = _messages()
     q = sample.orientation_wxyz.tolist()
     w = sample.angular_velocity_rad_s.tolist()
     _finite(q, "ImuSample.orientation_wxyz")
     _finite(w, "ImuSample.angular_velocity_rad_s")
     _check_norm(math.sqrt(sum(c * c for c in q)), "ImuSample.orientation_wxyz")
     _check_sequence(sample.sequence, "ImuSample.sequence")
-    q_signals = {
-        name: _clamp(c, _QUAT_MIN, _QUAT_MAX) for name, c in zip(_QUAT_SIGNALS, q, strict=True)
-    }
-    w_signals: dict[str, float] = {
-        name: _clamp(c, _RATE_MIN, _RATE_MAX) for name, c in zip(_GYRO_SIGNALS, w, strict=True)
-    }
-    w_signals["Sequence"] = sample.sequence
-    w_signals["Orientation_Valid"] = int(sample.orientation_valid)
-    w_signals["Status_Reserved"] = 0
-    # In range and complete by construction, so cantools' strict check (2/3 of its time) is off.
+    status = ORIENTATION_VALID_BIT if sample.orientation_valid else 0
     return (
-        CanFrame(IMU_ORIENTATION_ID, bytes(orientation.encode(q_signals, strict=False))),
-        CanFrame(IMU_RATE_ID, bytes(rate.encode(w_signals, strict=False))),
+        CanFrame(IMU_ORIENTATION_ID, _ORIENTATION.pack(*(_code(c, QUATERNION_SCALE) for c in q))),
+        CanFrame(
+            IMU_RATE_ID,
+            _RATE.pack(*(_code(c, RATE_SCALE_RAD_S) for c in w), sample.sequence, status),
+        ),
     )
 
 
 def encode_contact(sample: ContactSample) -> CanFrame:
     """The Foot_Contact frame; at most 8 contact points."""
-    _, _, contact = _messages()
     if len(sample.contact) > CONTACT_BITS:
         raise ProtocolError(
             f"ContactSample.contact has {len(sample.contact)} points; Foot_Contact carries "
             f"at most {CONTACT_BITS}"
         )
     _check_sequence(sample.sequence, "ContactSample.sequence")
-    signals = dict.fromkeys(_CONTACT_SIGNALS, 0)
-    for name, in_contact in zip(_CONTACT_SIGNALS, sample.contact, strict=False):
-        signals[name] = int(in_contact)
-    signals["Sequence"] = sample.sequence
-    return CanFrame(FOOT_CONTACT_ID, bytes(contact.encode(signals, strict=False)))
+    mask = sum(1 << i for i, in_contact in enumerate(sample.contact) if in_contact)
+    return CanFrame(FOOT_CONTACT_ID, _CONTACT.pack(mask, sample.sequence))
 
 
 def decode_sensor(frame: FrameLike, n_contacts: int) -> SensorMessage:
@@ -237,31 +221,28 @@ def decode_sensor(frame: FrameLike, n_contacts: int) -> SensorMessage:
     data = bytes(frame.data)
     if len(data) != FRAME_LENGTHS[frame_id]:
         raise ProtocolError(f"{name} must carry {FRAME_LENGTHS[frame_id]} bytes, got {len(data)}")
-    orientation, rate, contact = _messages()
     if frame_id == IMU_ORIENTATION_ID:
-        values = orientation.decode(data, decode_choices=False)
-        q = [values[s] for s in _QUAT_SIGNALS]
+        q = [code * QUATERNION_SCALE for code in _ORIENTATION.unpack(data)]
         norm = math.sqrt(sum(c * c for c in q))
         _check_norm(norm, "IMU_Orientation quaternion")
         q_unit = np.array(q) / norm
         q_unit.flags.writeable = False
         return ImuOrientation(q_unit)
     if frame_id == IMU_RATE_ID:
-        values = rate.decode(data, decode_choices=False)
-        if values["Status_Reserved"]:
+        *w, sequence, status = _RATE.unpack(data)
+        if status & ~ORIENTATION_VALID_BIT:
             raise ProtocolError(
                 f"IMU_Rate status 0x{data[7]:02X} sets reserved bits (only bit 0 is defined)"
             )
-        omega = np.array([values[s] for s in _GYRO_SIGNALS], dtype=np.float64)
+        omega = np.array(w, dtype=np.float64) * RATE_SCALE_RAD_S
         omega.flags.writeable = False
-        return ImuRate(omega, int(values["Sequence"]), bool(values["Orientation_Valid"]))
-    values = contact.decode(data, decode_choices=False)
-    bits = [bool(values[s]) for s in _CONTACT_SIGNALS]
-    if any(bits[n_contacts:]):
+        return ImuRate(omega, sequence, bool(status & ORIENTATION_VALID_BIT))
+    mask, sequence = _CONTACT.unpack(data)
+    if mask >> n_contacts:
         raise ProtocolError(
             f"Foot_Contact mask 0x{data[0]:02X} sets bits at or beyond n_contacts={n_contacts}"
         )
-    return ContactSample(tuple(bits[:n_contacts]), int(values["Sequence"]))
+    return ContactSample(tuple(bool(mask >> i & 1) for i in range(n_contacts)), sequence)
 
 
 class ImuAssembler:
