@@ -1,10 +1,13 @@
-"""The HIL path's benchmark: lock-step throughput over each transport side by side, then 30 s
-of real time over udp_multicast (two spawned processes) with its deadline misses, tick jitter,
-command → torque latency and the controller tick's time breakdown.
+"""The HIL path's benchmark: lock-step throughput over each transport side by side (both
+controllers, telemetry on and off), real time over udp_multicast under each scheduling
+(SCHED_FIFO, CPU pinning, mlockall; root or CAP_SYS_NICE), then 30 s of real time over
+udp_multicast (two spawned processes) with its deadline misses, tick jitter, command → torque
+latency and the controller tick's time breakdown.
 
 The machine's own floor comes first: two processes pacing an empty 1 kHz loop, side by side.
 
-Run: ./dev.sh bench   (or .venv/bin/python -m bench.bench_hil [--realtime-s 30])
+Run: ./dev.sh bench   (or .venv/bin/python -m bench.bench_hil [--realtime-s 30]
+[--scheduling-s 60] [--lockstep-s 10])
 """
 
 import argparse
@@ -43,29 +46,91 @@ def _run(
     dt_s: float = 0.001,
     held: bool = False,
     bitrate: int | None = None,
+    controller: str = "tsc",
+    telemetry: bool = True,
+    scheduling: dict[str, Any] | None = None,
 ) -> HilResult:
     """`bitrate`: on a timed bus (`hil.bus.timing`) at that bitrate."""
     hold_s = duration_s + 1.0 if held else WalkConfig().hold_s
-    walk = WalkConfig(duration_s=duration_s, dt_s=dt_s, hold_s=hold_s)
+    walk = WalkConfig(duration_s=duration_s, dt_s=dt_s, hold_s=hold_s, controller=controller)
     bus = {"kind": kind, "timing": None if bitrate is None else {"bitrate": bitrate}}
-    experiment = Experiment(mode=mode, bus=bus, walk=walk, stale_limit_s=STALE_LIMIT_S)
+    experiment = Experiment(
+        mode=mode,
+        bus=bus,
+        walk=walk,
+        stale_limit_s=STALE_LIMIT_S,
+        telemetry={"enabled": telemetry},
+        scheduling=scheduling or {},
+    )
     return HilSession(experiment).run()
 
 
 def lockstep_table(duration_s: float) -> None:
-    print(f"\nLock-step, TSC-QP, {duration_s:g} s at 0.5 m/s: wall time per simulated second")
-    print(f"{'bus':<15}{'result':>10}{'distance m':>12}{'wall s':>8}{'RTF':>6}{'frames':>9}")
-    for label, kind, bitrate in (
-        ("virtual", "virtual", None),
-        ("virtual, timed", "virtual", 1_000_000),
-        ("udp_multicast", "udp_multicast", None),
+    print(f"\nLock-step, {duration_s:g} s at 0.5 m/s: wall time per simulated second")
+    print(
+        f"{'ctrl':<5}{'bus':<15}{'telemetry':>10}{'result':>10}{'distance m':>12}"
+        f"{'wall s':>8}{'RTF':>6}{'frames':>9}"
+    )
+    for controller, label, kind, bitrate, telemetry in (
+        ("tsc", "virtual", "virtual", None, True),
+        ("tsc", "virtual", "virtual", None, False),
+        ("clf", "virtual", "virtual", None, True),
+        ("clf", "virtual", "virtual", None, False),
+        ("tsc", "virtual, timed", "virtual", 1_000_000, True),
+        ("tsc", "udp_multicast", "udp_multicast", None, True),
     ):
-        result = _run(kind, "lockstep", duration_s, bitrate=bitrate)
+        result = _run(
+            kind,
+            "lockstep",
+            duration_s,
+            bitrate=bitrate,
+            controller=controller,
+            telemetry=telemetry,
+        )
         assert result.controller is not None
         frames = sum(p["sent"] + p["received"] for p in result.controller.ports.values())
         print(
-            f"{label:<15}{outcome(result)[:10]:>10}{distance_m(result):>12.2f}"
+            f"{controller:<5}{label:<15}{'on' if telemetry else 'off':>10}"
+            f"{outcome(result)[:10]:>10}{distance_m(result):>12.2f}"
             f"{result.wall_s:>8.1f}{duration_s / result.wall_s:>6.2f}{frames:>9}"
+        )
+
+
+SCHEDULINGS: tuple[tuple[str, dict[str, Any]], ...] = (
+    ("default (SCHED_OTHER)", {}),
+    ("SCHED_FIFO 80", {"priority": 80}),
+    ("+ CPU pinned", {"priority": 80, "cpus": {"controller": 1, "rig": 0}}),
+    ("+ memory locked", {"priority": 80, "cpus": {"controller": 1, "rig": 0}, "lock_memory": True}),
+)
+
+
+def scheduling_table(duration_s: float) -> None:
+    """Real time over udp_multicast (each node its own process), held on the gantry so that
+    every row lasts its whole duration, under each scheduling in turn."""
+    print(
+        f"\nScheduling, real time over udp_multicast, 1 kHz, {duration_s:g} s held on the "
+        "gantry (the controller: I/O, estimation, standby PD)"
+    )
+    print(
+        f"{'scheduling':<24}{'misses %':>9}{'skipped':>8}{'late p50':>9}{'p99':>7}"
+        f"{'rig late p50':>13}{'p99':>7}{'cmd→τ p50':>10}{'p99':>7}  in effect (controller)"
+    )
+    for label, scheduling in SCHEDULINGS:
+        result = _run("udp_multicast", "realtime", duration_s, held=True, scheduling=scheduling)
+        controller, rig = result.controller, result.rig
+        if controller is None or rig is None:
+            print(f"{label:<24} {outcome(result)}")
+            continue
+        stats = controller.stats
+        misses = 100 * stats.deadline_misses / max(controller.ticks, 1)
+        cells = [summary_us(h)[:2] for h in (stats.lateness_s, rig.stats.lateness_s, rig.latency_s)]
+        print(
+            f"{label:<24}{misses:>9.2f}{stats.skipped_ticks:>8}"
+            + "".join(
+                f"{p50:>{width}.0f}{p99:>7.0f}"
+                for (p50, p99), width in zip(cells, (9, 13, 10), strict=True)
+            )
+            + f"  {stats.scheduling}"
         )
 
 
@@ -148,10 +213,12 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--lockstep-s", type=float, default=10.0)
     parser.add_argument("--realtime-s", type=float, default=30.0)
+    parser.add_argument("--scheduling-s", type=float, default=60.0)
     args = parser.parse_args()
-    print(machine_line())
+    print(machine_line() + f", {time.strftime('%Y-%m-%d %H:%M')}")
     machine_floor(args.realtime_s)
     lockstep_table(args.lockstep_s)
+    scheduling_table(args.scheduling_s)
     realtime_table(args.realtime_s, 0.001, held=True)
     for dt_s in (0.001, 0.002):
         realtime_table(args.realtime_s, dt_s)

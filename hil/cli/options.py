@@ -32,6 +32,9 @@ class ExperimentOptions:
     mode: str | None
     duration_s: float | None
     startup_timeout_s: float | None
+    rt_priority: int | None
+    cpus: tuple[str, ...]
+    lock_memory: bool
 
     def load(
         self, what: str, walk: Mapping[str, object], rig: Mapping[str, object] | None = None
@@ -48,6 +51,7 @@ class ExperimentOptions:
             {"duration_s": self.duration_s, **walk},
             what,
             rig,
+            scheduling_keys(self.rt_priority, self.cpus, self.lock_memory),
         )
 
     @property
@@ -72,7 +76,8 @@ speed_option = click.option(
 
 def experiment_options(command: F) -> F:
     """EXPERIMENT_FILE, --wiring, --bus, --channel, --udp-port, --mode, --duration,
-    --startup-timeout, handed to the command as its first argument, one `ExperimentOptions`."""
+    --startup-timeout, --rt-priority, --cpu, --lock-memory, handed to the command as its first
+    argument, one `ExperimentOptions`."""
 
     @functools.wraps(command)
     def with_options(**kwargs: Any) -> Any:
@@ -115,6 +120,24 @@ def experiment_options(command: F) -> F:
             type=float,
             help="How long a node waits for its peer's first frames, s [default: the "
             "experiment's startup_timeout_s, 60].",
+        ),
+        click.option(
+            "--rt-priority",
+            type=click.IntRange(1, 99),
+            help="Real time: run each node's loop SCHED_FIFO at this priority (root or "
+            "CAP_SYS_NICE) [default: the experiment's scheduling.priority, else SCHED_OTHER].",
+        ),
+        click.option(
+            "--cpu",
+            "cpus",
+            multiple=True,
+            metavar="NODE=CPU",
+            help="Real time: pin a node's loop to a CPU, e.g. controller=1 rig=0 (repeatable).",
+        ),
+        click.option(
+            "--lock-memory",
+            is_flag=True,
+            help="Real time: mlockall each node's process, so no page fault lands on a tick.",
         ),
     ]
     wrapped: Any = with_options
@@ -191,9 +214,11 @@ def load_with_options(
     walk: Mapping[str, object],
     what: str,
     rig: Mapping[str, object] | None = None,
+    scheduling: Mapping[str, object] | None = None,
 ) -> Experiment:
-    """The experiment file (or the default experiment) with the options given on top; `walk`
-    and `rig`: that section's keys (None: not given). `what` names the command in errors."""
+    """The experiment file (or the default experiment) with the options given on top; `walk`,
+    `rig` and `scheduling`: that section's keys (None: not given). `what` names the command in
+    errors."""
     experiment = load_experiment(experiment_file) if experiment_file else Experiment()
     bus_config = experiment.bus
     if bus is not None and bus != bus_config.kind:
@@ -220,8 +245,28 @@ def load_with_options(
         data["bus"]["udp_port"] = udp_port
     data["walk"].update({k: v for k, v in walk.items() if v is not None})
     data["rig"].update({k: v for k, v in (rig or {}).items() if v is not None})
+    for key, value in (scheduling or {}).items():
+        if isinstance(value, dict):
+            data["scheduling"][key].update(value)
+        elif value is not None:
+            data["scheduling"][key] = value
     if mode is not None:
         data["mode"] = mode
     if startup_timeout_s is not None:
         data["startup_timeout_s"] = startup_timeout_s
     return validate(Experiment, data, what)
+
+
+def scheduling_keys(
+    rt_priority: int | None, cpus: tuple[str, ...], lock_memory: bool
+) -> dict[str, object]:
+    """--rt-priority, --cpu NODE=CPU and --lock-memory as `scheduling:` keys (None: not given)."""
+    pinned: dict[str, int] = {}
+    for item in cpus:
+        node, sep, cpu = item.partition("=")
+        if not sep or node not in ("controller", "rig") or not cpu.isdigit():
+            raise click.BadParameter(
+                f"--cpu {item!r}: expected NODE=CPU with NODE controller or rig, e.g. controller=1"
+            )
+        pinned[node] = int(cpu)
+    return {"priority": rt_priority, "cpus": pinned, "lock_memory": lock_memory or None}

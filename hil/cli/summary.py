@@ -178,6 +178,7 @@ def controller_rows(result: HilResult) -> list[tuple[str, str]]:
     if result.experiment.mode == "realtime":
         stats = controller.stats
         ticks = max(controller.ticks, 1)
+        rows.append(("scheduling", stats.scheduling))
         rows.append(("tick total", _percentiles_us(stats.busy_s)))
         rows.append(("  I/O", _percentiles_us(stats.io_s)))
         rows.append(("tick lateness", _percentiles_us(stats.lateness_s)))
@@ -251,6 +252,7 @@ def rig_rows(result: HilResult) -> list[tuple[str, str]]:
     if zeroed is not None:
         rows.append(("drivers zeroed", zeroed))
     if result.experiment.mode == "realtime":
+        rows.append(("rig scheduling", rig.stats.scheduling))
         rows.append(("latency cmd→torque", _percentiles_us(rig.latency_s)))
         rows.append(("rig step lateness", _percentiles_us(rig.stats.lateness_s)))
         rows.append(("rig steps skipped", f"{rig.stats.skipped_ticks} (its plant's time slipped)"))

@@ -18,12 +18,16 @@ motors: {peak_torque_nm: 70}           # what-if: every actuator's variant of th
 rig:                                   # the emulated robot (`hil rig` alone, or in `hil run`)
   lockstep_motors: [left_hip, left_knee]   # the drivers that gate a lock-step tick (default all)
   end_on_fall: true                    # a fall ends the run (default)
+scheduling:                            # real time only: each node's loop thread (Linux)
+  priority: 80                         # SCHED_FIFO 1-99 (default: SCHED_OTHER)
+  cpus: {controller: 1, rig: 0}        # pinned, one CPU per node (default: any)
+  lock_memory: true                    # mlockall (default: false)
 """
 
 from pathlib import Path
 from typing import Literal
 
-from pydantic import BaseModel, Field
+from pydantic import BaseModel, Field, model_validator
 
 import configs
 from controller.walk_run import WalkConfig
@@ -31,6 +35,7 @@ from hil.bus.ports import BusConfig
 from hil.bus.timing.faults import ALL_BUSES, Faults
 from hil.config.wiring import WiredJoint, Wiring, load_wiring
 from hil.robot.link_health import DEFAULT_STALE_LIMIT_S
+from hil.runtime.scheduling import Scheduling
 from hil.telemetry.config import TelemetryConfig
 from motor_models.config_io import STRICT, load_model
 from motor_models.errors import ConfigError
@@ -85,6 +90,16 @@ class Experiment(BaseModel):
     stale_limit_s: float = Field(DEFAULT_STALE_LIMIT_S, gt=0)
     """The oldest motor or sensor measurement the controller uses (held, extrapolated);
     older, the joint is failed and the run stops."""
+    scheduling: Scheduling = Scheduling()
+
+    @model_validator(mode="after")
+    def _scheduling_is_real_time(self) -> "Experiment":
+        if self.mode == "lockstep" and not self.scheduling.is_default:
+            raise ValueError(
+                "scheduling (SCHED_FIFO, CPU pinning, locked memory) is for mode realtime: a "
+                "lock-step run has no deadlines to keep"
+            )
+        return self
 
     @property
     def simulated_bus(self) -> bool:

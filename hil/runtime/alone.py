@@ -17,6 +17,7 @@ from hil.runtime.clocks import Clock, LockstepClock, RealtimeClock
 from hil.runtime.lifetime import LauncherGone
 from hil.runtime.loop import NodeLoop, run_loops
 from hil.runtime.node import StopFlag
+from hil.runtime.scheduling import scheduled
 
 logger = logging.getLogger(__name__)
 
@@ -101,7 +102,9 @@ def run_alone(
             logger.info(
                 "the %s node starts: %s, %d ticks", role, experiment.mode, n_ticks(experiment)
             )
-            run_loops([loop], own_clock(experiment), n_ticks(experiment))
+            with scheduled(experiment.scheduling, role) as in_effect:
+                loop.stats.scheduling = in_effect
+                run_loops([loop], own_clock(experiment), n_ticks(experiment))
         except LauncherGone:
             raise
         except KeyboardInterrupt:  # run_loops has sent the stop frames

@@ -35,6 +35,7 @@ from hil.runtime.lifetime import LauncherGone, SharedFlag, die_with_parent
 from hil.runtime.loop import NodeLoop, run_loops
 from hil.runtime.node import NodeError
 from hil.runtime.result import HilResult
+from hil.runtime.scheduling import scheduled
 from hil.telemetry.recorder_process import RecorderProcess
 from motor_models.config_io import check_writable
 
@@ -183,15 +184,23 @@ class HilSession:
 
         def run(loop: NodeLoop) -> None:
             try:
-                run_loops(
-                    [loop],
-                    RealtimeClock(self.experiment.startup_timeout_s),
-                    n_ticks(self.experiment),
-                )
+                with scheduled(self.experiment.scheduling, loop.node.role) as in_effect:
+                    loop.stats.scheduling = in_effect
+                    run_loops(
+                        [loop],
+                        RealtimeClock(self.experiment.startup_timeout_s),
+                        n_ticks(self.experiment),
+                    )
             except Exception as exc:  # surfaced in the result
                 errors[loop.node.role] = NodeError.of(exc)
                 loop.stop.set()
 
+        if not self.experiment.scheduling.is_default:
+            logger.warning(
+                "scheduling on the virtual bus: both nodes share one interpreter and take turns "
+                "on its lock, so a SCHED_FIFO node can keep the other waiting (nodes in their "
+                "own processes, udp_multicast or socketcan, are where it pays)"
+            )
         threads = [threading.Thread(target=run, args=(loop,)) for loop in loops]
         for thread in threads:
             thread.start()

@@ -125,6 +125,9 @@ class LoopStats:
     """... and after the last tick."""
     rss_minutes: float = math.nan
     """Wall time between the two measurements, minutes."""
+    scheduling: str = ""
+    """Real time: the loop thread's scheduling as the kernel reported it when the loop began
+    (`hil.runtime.scheduling.in_effect`)."""
 
 
 RSS_AFTER_TICKS = 100
