@@ -68,6 +68,7 @@ def test_hil_run_is_close_to_the_direct_loop(runs: dict[str, object]) -> None:
     assert direct.fall_reason is None
     rows = dict(comparison_rows(result, direct))
     print("\n".join(f"{k}: {v}" for k, v in rows.items()))
+    assert rows["result"] == "HIL walked, direct walked"
     assert hil_mean_speed_m_s(result) == pytest.approx(direct.mean_speed_m_s(), abs=0.05)
     assert result.controller is not None
     hil_rms = result.controller.walk.tracking_rms()

@@ -46,3 +46,19 @@ def test_each_receiver_gets_its_own_copy(channel: str) -> None:
     finally:
         for bus in (sender, first, second):
             bus.shutdown()
+
+
+def test_polling_an_empty_bus_returns_none_and_a_closed_one_refuses(channel: str) -> None:
+    bus = LeanVirtualBus(channel=channel)
+    peer = can.Bus(interface="virtual", channel=channel)
+    try:
+        assert bus.recv(0) is None
+        peer.send(can.Message(arbitration_id=5, is_extended_id=False))
+        polled = bus.recv(0)
+        assert polled is not None and polled.arbitration_id == 5
+        assert bus.recv(0.01) is None  # a timed wait still waits, and finds nothing
+    finally:
+        bus.shutdown()
+        peer.shutdown()
+    with pytest.raises(can.CanOperationError, match="closed bus"):
+        bus.recv(0)

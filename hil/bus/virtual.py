@@ -3,7 +3,9 @@
 python-can's `VirtualBus.send` hands each receiver `deepcopy(message)`: 6.5 µs a frame on this
 VM, about a third of a frame's whole cost in a lock-step tick. A field-by-field copy (a new
 `can.Message` with its own bytearray) is 1.5 µs and as safe: a receiver that writes to its
-message's data or channel touches only its own copy. The channel registry is python-can's, so
+message's data or channel touches only its own copy. A poll of an empty bus (timeout 0, half
+of a lock-step tick's receives) returns at once instead of through python-can's receive loop
+and the queue's lock (1.8 -> 0.3 µs). The channel registry is python-can's, so
 a peer opened with `can.Bus(interface="virtual", channel=...)` in the same process (a user's
 controller, `hil.testing.serve`) hears these frames and is heard, as before.
 """
@@ -46,3 +48,9 @@ class LeanVirtualBus(VirtualBus):
                 all_sent = False
         if not all_sent:
             raise can.CanOperationError("Could not send message to one or more recipients")
+
+    def recv(self, timeout: float | None = None) -> can.Message | None:
+        if timeout == 0 and not self.queue.queue:  # the queue's deque: nothing waiting
+            self._check_if_open()
+            return None
+        return super().recv(timeout)

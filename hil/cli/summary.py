@@ -346,7 +346,13 @@ def _bus_rows(result: HilResult) -> list[tuple[str, str]]:
 
 def comparison_rows(result: HilResult, direct: WalkLog) -> list[tuple[str, str]]:
     """The HIL run beside the direct loop of the same scenario (ground truth on both sides)."""
+    direct_outcome = (
+        "walked"
+        if direct.fall_reason is None
+        else f"fell at {direct.fall_time_s:.2f} s ({direct.fall_reason})"
+    )
     rows = [
+        ("result", f"HIL {outcome(result)}, direct {direct_outcome}"),
         (
             "distance",
             f"HIL {distance_m(result):.3f} m, "
