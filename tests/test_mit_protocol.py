@@ -206,3 +206,22 @@ def test_quantizer_matches_a_float32_reference(lo: float, hi: float, bits: int) 
     )
     for x in samples:
         assert q.encode(float(x)) == _reference_encode(float(x), lo, hi, bits)
+
+
+@pytest.mark.parametrize(
+    ("lo", "hi", "bits"), [(-12.5, 12.5, 16), (-50.0, 50.0, 12), (0.0, 5.0, 12)]
+)
+def test_every_code_and_every_truncation_boundary_matches_the_reference(
+    lo: float, hi: float, bits: int
+) -> None:
+    """The tables hold each code's value, and the least double of each code: that double
+    encodes to the code, the double just below it to the code below (every boundary)."""
+    q = Quantizer(lo, hi, bits)
+    for code in range(q.max_code + 1):
+        assert q.decode(code) == _reference_decode(code, lo, hi, bits), code
+    for code, least in enumerate(q._thresholds, start=1):
+        assert _reference_encode(least, lo, hi, bits) == code
+        assert _reference_encode(math.nextafter(least, -math.inf), lo, hi, bits) == code - 1
+    for x in (-math.inf, -1e30, lo, -0.0, 0.0, 1e-40, hi, 1e30, math.inf):
+        assert q.encode(x) == _reference_encode(x, lo, hi, bits), x
+    assert q.encode(math.nan) == 0  # fmaxf(NaN, x_min) is x_min

@@ -5,18 +5,69 @@ The firmware (bgkatz/motorcontrol, math_ops.c) computes in IEEE float32 and trun
     u = (int)((x - x_min) * (float)((1 << bits) - 1) / (x_max - x_min))      x clamped first
     x = (float)u * (x_max - x_min) / (float)((1 << bits) - 1) + x_min
 
-Here the same operations run on numpy float32 scalars, each rounded to float32 as C's float
-arithmetic rounds it, so the codes match the firmware's bit for bit, including at the truncation
-boundaries (the tests check against an independent reference that computes in double and rounds
-each step to float32).
+Those operations run once per field range, on numpy float32 arrays over every code (each
+rounded to float32 as C's float arithmetic rounds it), into two tables: each code's decoded
+value, and the least double that encodes to each code. A decode is then a lookup and an encode a
+bisection (~0.1-0.3 µs, where the float32 scalar operations took 0.6-1.3 µs, 70 a lock-step
+tick). The codes match the firmware's bit for bit, the truncation boundaries included: the tests
+check every boundary against an independent reference that computes in double and rounds each
+step to float32.
 """
 
+from __future__ import annotations
+
 import math
+from array import array
+from bisect import bisect_right
 from dataclasses import dataclass, field
+from functools import lru_cache
 
 import numpy as np
+from numpy.typing import NDArray
 
 _F32 = np.float32
+
+
+def _ordered(values: NDArray[np.float32]) -> NDArray[np.int64]:
+    """float32 values as integers in the same order (negative floats count down from −0)."""
+    bits = values.view(np.int32).astype(np.int64)
+    return np.where(bits >= 0, bits, -(bits & 0x7FFFFFFF))
+
+
+def _unordered(keys: NDArray[np.int64]) -> NDArray[np.float32]:
+    bits = np.where(keys >= 0, keys, (-keys) | 0x80000000)
+    return (bits & 0xFFFFFFFF).astype(np.uint32).view(_F32)
+
+
+@lru_cache(maxsize=64)
+def _tables(x_min: float, x_max: float, bits: int) -> tuple[array[float], array[float]]:
+    """(the value of each code, the least double whose code is c for c = 1 .. the top code).
+
+    The least float32 y of each code is found by bisection over the float32s between x_min and
+    x_max (in their integer order); a double x encodes from it on once it rounds to y or above,
+    i.e. from the midpoint between y and the float32 below it (a tie rounds to the even one)."""
+    lo, hi = _F32(x_min), _F32(x_max)
+    span, top = hi - lo, _F32((1 << bits) - 1)
+    decoded = np.arange(1 << bits, dtype=_F32) * span / top + lo
+
+    def code(y: NDArray[np.float32]) -> NDArray[np.int64]:
+        return ((y - lo) * top / span).astype(np.int64)
+
+    highest = min(int(code(np.array([hi], _F32))[0]), (1 << bits) - 1)
+    wanted = np.arange(1, highest + 1)
+    first = np.full(highest, int(_ordered(np.array([lo], _F32))[0]))
+    last = np.full(highest, int(_ordered(np.array([hi], _F32))[0]))
+    while (first < last).any():
+        middle = (first + last) // 2
+        reached = code(_unordered(middle)) >= wanted
+        last = np.where(reached, middle, last)
+        first = np.where(reached, first, middle + 1)
+    least = _unordered(first)
+    below = np.nextafter(least, _F32(-np.inf)).astype(np.float64)
+    midpoint = (below + least.astype(np.float64)) / 2.0
+    even = (least.view(np.uint32) & 1) == 0
+    thresholds = np.where(even, midpoint, np.nextafter(midpoint, np.inf))
+    return array("d", decoded.astype(np.float64).tolist()), array("d", thresholds.tolist())
 
 
 @dataclass(frozen=True, slots=True)
@@ -26,18 +77,13 @@ class Quantizer:
     x_min: float
     x_max: float
     bits: int
-    _lo: np.float32 = field(init=False, repr=False, compare=False)
-    _clamp: tuple[float, float] = field(init=False, repr=False, compare=False)
-    """The range in float32 values, as Python floats (for min/max)."""
-    _span: np.float32 = field(init=False, repr=False, compare=False)
-    _max_code: np.float32 = field(init=False, repr=False, compare=False)
+    _decoded: array[float] = field(init=False, repr=False, compare=False)
+    _thresholds: array[float] = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
-        lo, hi = _F32(self.x_min), _F32(self.x_max)
-        object.__setattr__(self, "_lo", lo)
-        object.__setattr__(self, "_clamp", (float(lo), float(hi)))
-        object.__setattr__(self, "_span", hi - lo)
-        object.__setattr__(self, "_max_code", _F32(self.max_code))
+        decoded, thresholds = _tables(float(self.x_min), float(self.x_max), self.bits)
+        object.__setattr__(self, "_decoded", decoded)
+        object.__setattr__(self, "_thresholds", thresholds)
 
     @property
     def max_code(self) -> int:
@@ -50,12 +96,13 @@ class Quantizer:
 
     def encode(self, x: float) -> int:
         """Clamp x to the range (NaN clamps to x_min, as fmaxf does) and truncate to a code."""
-        lo = self._lo
-        clamped = lo if math.isnan(x) else _F32(min(max(x, self._clamp[0]), self._clamp[1]))
-        return min(int((clamped - lo) * self._max_code / self._span), self.max_code)
+        if math.isnan(x):
+            return 0
+        return bisect_right(self._thresholds, x)
 
     def decode(self, code: int) -> float:
-        return float(_F32(code) * self._span / self._max_code + self._lo)
+        """The value of a code in 0 .. max_code."""
+        return self._decoded[code]
 
     def encode_within(self, x: float, lower: float, upper: float) -> int:
         """The code of x, moved by one code where its value falls outside [lower, upper]:
