@@ -130,6 +130,7 @@ def test_every_shipped_sweep_validates_all_its_cells() -> None:
         "impulse_map.yaml": 48,
         "peak_torque.yaml": 24,
         "push_map.yaml": 64,
+        "push_peak.yaml": 12,
         "speed_range.yaml": 16,
     }
 
