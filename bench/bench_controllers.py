@@ -47,6 +47,8 @@ class QpInput:
     v: np.ndarray
     desired: dict[str, Desired]
     stance_foot: str
+    derating: np.ndarray | None
+    """The drivers' thermal derating the walk's QP ran under (None: none)."""
 
 
 @contextmanager
@@ -59,9 +61,11 @@ def _recording(into: list[QpInput]) -> Iterator[None]:
         terms: ModelTerms,
         desired: Mapping[str, Desired],
         contacts: Sequence[str],
+        derating: np.ndarray | None = None,
     ) -> object:
-        into.append(QpInput(terms.q.copy(), terms.v.copy(), dict(desired), contacts[0]))
-        return compute(self, terms, desired, contacts)
+        kept = None if derating is None else derating.copy()
+        into.append(QpInput(terms.q.copy(), terms.v.copy(), dict(desired), contacts[0], kept))
+        return compute(self, terms, desired, contacts, derating)
 
     with mock.patch.object(OutputQpController, "compute", record):
         yield
@@ -106,7 +110,8 @@ def run(kind: str, backend: str, inputs: list[QpInput]) -> dict[str, np.ndarray]
             start = time.perf_counter()
             terms = robot.compute(tick.q, tick.v)
             after_model = time.perf_counter()
-            result = controllers[tick.stance_foot].compute(terms, tick.desired, [tick.stance_foot])
+            qp = controllers[tick.stance_foot]
+            result = qp.compute(terms, tick.desired, [tick.stance_foot], tick.derating)
             end = time.perf_counter()
             model_us.append((after_model - start) * 1e6)
             build_us.append(result.diagnostics.build_time_s * 1e6)
