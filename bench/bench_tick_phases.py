@@ -12,7 +12,6 @@ Run: .venv/bin/python -m bench.bench_tick_phases [--duration-s 10] [--controller
 
 import argparse
 import functools
-import gc
 import time
 from collections import defaultdict
 from collections.abc import Callable
@@ -131,13 +130,13 @@ class PhaseClock:
         return self._calls / max(len(self.ticks), 1)
 
 
-def wrapper_cost_ns(clock: PhaseClock, repeats: int = 200_000) -> float:
-    """What one timed call adds over a plain one (median of 5 batches)."""
+def wrapper_cost_ns(repeats: int = 200_000) -> float:
+    """What one timed call adds over a plain one (median of 5 batches), on a clock of its own."""
 
     def plain() -> None:
         return None
 
-    timed = clock.timed("wrapper probe", plain)
+    timed = PhaseClock().timed("wrapper probe", plain)
     costs = []
     for _ in range(5):
         start = time.perf_counter_ns()
@@ -148,8 +147,6 @@ def wrapper_cost_ns(clock: PhaseClock, repeats: int = 200_000) -> float:
         for _ in range(repeats):
             timed()
         costs.append((time.perf_counter_ns() - start - bare) / repeats)
-    clock._calls = 0
-    clock.current.pop("wrapper probe", None)
     return float(np.median(costs))
 
 
@@ -172,8 +169,8 @@ def main() -> None:
     parser.add_argument("--controller", choices=("tsc", "clf"), default="tsc")
     args = parser.parse_args()
     walk = WalkConfig(duration_s=args.duration_s, controller=args.controller)
+    cost_ns = wrapper_cost_ns()
     clock = PhaseClock()
-    cost_ns = wrapper_cost_ns(clock)
     clock.install()
     try:
         started = time.perf_counter()
@@ -205,7 +202,6 @@ def main() -> None:
         f"machine floor: fixed numpy work of ~500 µs, p50 {np.median(floor):.0f} / "
         f"p99 {np.percentile(floor, 99):.0f} µs"
     )
-    gc.collect()
 
 
 if __name__ == "__main__":

@@ -8,10 +8,10 @@ The firmware (bgkatz/motorcontrol, math_ops.c) computes in IEEE float32 and trun
 Those operations run once per field range, on numpy float32 arrays over every code (each
 rounded to float32 as C's float arithmetic rounds it), into two tables: each code's decoded
 value, and the least double that encodes to each code. A decode is then a lookup and an encode a
-bisection (~0.1-0.3 µs, where the float32 scalar operations took 0.6-1.3 µs, 70 a lock-step
-tick). The codes match the firmware's bit for bit, the truncation boundaries included: the tests
-check every boundary against an independent reference that computes in double and rounds each
-step to float32.
+bisection (0.10 and 0.38-0.45 µs, where the float32 scalar operations took 0.58 and 1.32 µs,
+70 of them a lock-step tick). The codes match the firmware's bit for bit, the truncation
+boundaries included: the tests check every boundary against an independent reference that
+computes in double and rounds each step to float32.
 """
 
 from __future__ import annotations
