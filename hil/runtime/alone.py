@@ -63,6 +63,14 @@ def own_clock(experiment: Experiment) -> Clock:
     return RealtimeClock(experiment.startup_timeout_s)
 
 
+def run_on_own_clock(loop: NodeLoop, experiment: Experiment) -> None:
+    """One node's loop on its own clock (`own_clock`), under the experiment's scheduling, what
+    the kernel reports of it kept for the node's summary."""
+    with scheduled(experiment.scheduling, loop.node.role) as in_effect:
+        loop.stats.scheduling = in_effect
+        run_loops([loop], own_clock(experiment), n_ticks(experiment))
+
+
 def await_subscribers(loop: NodeLoop, experiment: Experiment) -> None:
     """With telemetry.wait_for_subscribers_s set, hold the first tick until every key is heard."""
     timeout = experiment.telemetry.wait_for_subscribers_s
@@ -102,9 +110,7 @@ def run_alone(
             logger.info(
                 "the %s node starts: %s, %d ticks", role, experiment.mode, n_ticks(experiment)
             )
-            with scheduled(experiment.scheduling, role) as in_effect:
-                loop.stats.scheduling = in_effect
-                run_loops([loop], own_clock(experiment), n_ticks(experiment))
+            run_on_own_clock(loop, experiment)
         except LauncherGone:
             raise
         except KeyboardInterrupt:  # run_loops has sent the stop frames

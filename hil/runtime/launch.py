@@ -29,13 +29,19 @@ from hil.bus.timing.clock import SimClock
 from hil.config.experiment import Experiment
 from hil.errors import ConfigError, HilError, PeerLost
 from hil.logs import configure_logging
-from hil.runtime.alone import await_subscribers, n_ticks, node_loop, node_report, run_alone
-from hil.runtime.clocks import LockstepClock, RealtimeClock, SimulatedClock
+from hil.runtime.alone import (
+    await_subscribers,
+    n_ticks,
+    node_loop,
+    node_report,
+    run_alone,
+    run_on_own_clock,
+)
+from hil.runtime.clocks import LockstepClock, SimulatedClock
 from hil.runtime.lifetime import LauncherGone, SharedFlag, die_with_parent
 from hil.runtime.loop import NodeLoop, run_loops
 from hil.runtime.node import NodeError
 from hil.runtime.result import HilResult
-from hil.runtime.scheduling import scheduled
 from hil.telemetry.recorder_process import RecorderProcess
 from motor_models.config_io import check_writable
 
@@ -184,13 +190,7 @@ class HilSession:
 
         def run(loop: NodeLoop) -> None:
             try:
-                with scheduled(self.experiment.scheduling, loop.node.role) as in_effect:
-                    loop.stats.scheduling = in_effect
-                    run_loops(
-                        [loop],
-                        RealtimeClock(self.experiment.startup_timeout_s),
-                        n_ticks(self.experiment),
-                    )
+                run_on_own_clock(loop, self.experiment)
             except Exception as exc:  # surfaced in the result
                 errors[loop.node.role] = NodeError.of(exc)
                 loop.stop.set()
