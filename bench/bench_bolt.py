@@ -89,7 +89,6 @@ def push_table(duration_s: float) -> None:
                     force_n=x * force_n,
                     lateral_force_n=y * force_n,
                     duration_s=0.1,
-                    body="base_link",
                 )
                 config = base.model_copy(
                     update={"controller": controller, "duration_s": duration_s, "pushes": [push]}

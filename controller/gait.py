@@ -93,6 +93,11 @@ class LateralGait(BaseModel):
     ways."""
     steering_speed_m_s: float = Field(0.1, gt=0.0)
     """v_s, the commanded speed from which the steering acts in full."""
+    sideways_steering_rate_gain_s: float = Field(0.0, ge=0.0)
+    """k_d (s): walking sideways the frame also turns against the heading's rate, ψ_g −=
+    k_d sat(|v_y|/v_s) ψ̇, ψ̇ over the last two steps (one period of the lateral orbit: each
+    single step's yaw swings one way). Sideways, Bolt's heading oscillated 0-50° over ~17 s
+    with k_d = 0 and settled within 16° with k_d = 4 (docs/robots.md)."""
     speed_integral_gain: float = Field(0.0, ge=0.0, le=2.0)
     """k_i of the lateral speed correction, as the sagittal one's but on the average over the
     last two steps (one period of the orbit: a single step's sways to one side); 0: none."""
@@ -247,6 +252,8 @@ class GaitState:
     """(cos ψ_g, sin ψ_g) of the gait's frame for this step, fixed at its start (the torso's
     heading, steered: `GaitPlanner._heading`): a 3D gait's x and y are this frame's axes
     (forward, left); a planar gait's are the world's."""
+    step_headings: tuple[tuple[float, float], ...] = ()
+    """(time s, torso heading ψ rad) at the starts of the last three steps (3D gait)."""
     target_m: float = 0.0
     events: list[StepEvent] = field(default_factory=list)
 
@@ -305,26 +312,29 @@ class GaitPlanner:
             self.params.step_duration_s,
             step_start_com_x_m=float(terms.com_position[0]),
             step_start_com_y_m=float(terms.com_position[1]),
-            heading=self._heading(terms),
         )
+        self.state.heading = self._heading(time_s, terms)
         self.state.swing_start_x_m = self._swing_x(terms, stance)
         self.state.swing_start_y_m = self._swing_x(terms, stance, axis=1)
 
-    def _heading(self, terms: ModelTerms) -> tuple[float, float]:
+    def _heading(self, time_s: float, terms: ModelTerms) -> tuple[float, float]:
         """(cos ψ_g, sin ψ_g) of the gait's frame for the step beginning now: the torso's
-        heading ψ steered back toward the world's x (`LateralGait.steering_gains`); a planar
-        gait's is the world's."""
-        lateral = self.params.lateral
+        heading ψ steered back toward the world's x (`LateralGait.steering_gains`, and
+        `sideways_steering_rate_gain_s` on its rate); a planar gait's is the world's."""
+        state, lateral = self.state, self.params.lateral
+        assert state is not None
         if lateral is None:
             return 1.0, 0.0
         rotation = terms.frames[self.torso_frame].pose
         heading = math.atan2(rotation[1, 0], rotation[0, 0])
-        forward, sideways = 0.0, 0.0
-        if self.state is not None:
-            forward, sideways = self.state.speed_m_s, self.state.lateral_speed_m_s
+        state.step_headings = (*state.step_headings[-2:], (time_s, heading))
+        then_s, then = state.step_headings[0]
+        rate = (heading - then) / (time_s - then_s) if time_s > then_s else 0.0
+        forward, sideways = state.speed_m_s, state.lateral_speed_m_s
         v_s, (k_x, k_y) = lateral.steering_speed_m_s, lateral.steering_gains
-        steering = k_x * min(max(forward / v_s, -1.0), 1.0) + k_y * min(abs(sideways) / v_s, 1.0)
-        angle = heading - steering * heading
+        along, across = min(max(forward / v_s, -1.0), 1.0), min(abs(sideways) / v_s, 1.0)
+        angle = heading - (k_x * along + k_y * across) * heading
+        angle -= lateral.sideways_steering_rate_gain_s * across * rate
         return math.cos(angle), math.sin(angle)
 
     def _along(self, world: np.ndarray, axis: int) -> float:
@@ -426,7 +436,7 @@ class GaitPlanner:
             )
         )
         state.step_start_com_x_m, state.step_start_com_y_m = com_x, com_y
-        state.heading = self._heading(terms)
+        state.heading = self._heading(time_s, terms)
         new_stance = self.swing
         state.stance = new_stance
         state.step_start_s = time_s

@@ -31,7 +31,9 @@ class Push(BaseModel):
     lateral_force_n: float = 0.0
     """Horizontal, +y (the robot's left at the start), added to `force_n`'s."""
     duration_s: float = Field(0.1, gt=0)
-    body: str = "torso"
+    body: str | None = None
+    """The MuJoCo body pushed at its centre of mass; None: the robot's base (its root joint's
+    body: the walker's torso, Bolt's base_link)."""
     phase: float | None = Field(None, ge=0, lt=1)
     """None: the push starts at `time_s`. A fraction of a step: it starts that fraction of the
     gait's `step_duration_s` (the slow cadence's) after the first touchdown (a contact switch

@@ -79,11 +79,12 @@ def test_the_held_pose_stands_on_both_feet() -> None:
     feet = [plant.contact_point_position(f) for f in ("FL_FOOT", "FR_FOOT")]
     assert [f[2] for f in feet] == pytest.approx([0.016 - 1e-5] * 2, abs=1e-6)
     assert [f[1] for f in feet] == pytest.approx([0.05, -0.05], abs=1e-3)
+    assert [f[0] for f in feet] == pytest.approx([plant.com_position_m[0]] * 2, abs=1e-3)
     assert plant.com_position_m[2] == pytest.approx(0.31, abs=0.01)
 
 
 def test_a_standing_pose_must_name_every_actuated_joint(tmp_path: Path) -> None:
-    text = (BOLT / "robot.yaml").read_text().replace("FR_KFE: -1.4728", "FR_KNEE: -1.4728")
+    text = (BOLT / "robot.yaml").read_text().replace("FR_KFE: -1.4678", "FR_KNEE: -1.4678")
     for name in ("robot.xml", "scene.xml", "walk.yaml"):
         (tmp_path / name).write_bytes((BOLT / name).read_bytes())
     (tmp_path / "robot.yaml").write_text(text)
@@ -170,12 +171,13 @@ def test_bolt_walks_in_the_direct_loop(controller: str, speed_m_s: float) -> Non
 
 @pytest.mark.parametrize("controller", ["tsc", "clf"])
 def test_bolt_steps_sideways_on_command(controller: str) -> None:
-    """The lateral orbit at +0.15 m/s: the robot moves to its left (it reaches 0.11-0.14 m/s
-    over 20 s; docs/robots.md)."""
+    """The lateral orbit at +0.15 m/s: the robot moves to its left. 12 s: the steering against
+    the heading's rate turns the path forward for a second or two after the start
+    (docs/robots.md)."""
     log = run_direct(
         WIRING.description,
         WIRING,
-        _walk(controller=controller, speed_m_s=0.0, lateral_speed_m_s=0.15),
+        _walk(controller=controller, speed_m_s=0.0, lateral_speed_m_s=0.15, duration_s=12.0),
     )
     assert log.fall_reason is None
     assert 0.08 < log.mean_lateral_speed_m_s() < 0.2 and abs(log.mean_speed_m_s()) < 0.05

@@ -57,3 +57,15 @@ def test_a_phase_push_lasts_its_duration() -> None:
 def test_a_phase_outside_a_step_is_refused() -> None:
     with pytest.raises(ValueError, match="phase"):
         Push(time_s=1.0, force_n=50.0, phase=1.0)
+
+
+@pytest.mark.parametrize(("robot", "base"), [("rabbit", "torso"), ("bolt", "base_link")])
+def test_a_push_naming_no_body_pushes_the_robots_base(robot: str, base: str) -> None:
+    """Each robot's base has its own name; a push without `body` finds it (the root joint's)."""
+    wiring = load_wiring(configs.path(f"robots/{robot}/wiring.yaml"))
+    plant = Plant(wiring.description, timestep_s=DT_S)
+    plant.push(None, [3.0, -2.0, 0.0], 0.01)
+    plant.step()  # the force stays in xfrc_applied after the step it acted on
+    base_id = mujoco.mj_name2id(plant.model, mujoco.mjtObj.mjOBJ_BODY, base)
+    np.testing.assert_array_equal(plant.data.xfrc_applied[base_id, :3], [3.0, -2.0, 0.0])
+    assert np.count_nonzero(plant.data.xfrc_applied) == 2

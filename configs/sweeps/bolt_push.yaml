@@ -8,7 +8,7 @@ base:
   walk:
     speed_m_s: 0.0
     duration_s: 8.0
-    pushes: [{time_s: 3.0, phase: 0.5, force_n: 0.0, duration_s: 0.1, body: base_link}]
+    pushes: [{time_s: 3.0, phase: 0.5, force_n: 0.0, duration_s: 0.1}]   # on the base (base_link)
   telemetry: {enabled: false}
 axes:
   walk.controller: [clf, tsc]

@@ -89,7 +89,9 @@ def _finite(value: Any) -> float | None:
 @controller_option
 @speed_option
 @duration_option
-@click.option("--push", "pushes", multiple=True, help="TIME_S:FORCE_N on the torso for 0.1 s.")
+@click.option(
+    "--push", "pushes", multiple=True, help="TIME_S:FORCE_N on the robot's base for 0.1 s."
+)
 @click.option(
     "--plot-dir",
     "plot_dir",

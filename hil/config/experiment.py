@@ -130,7 +130,7 @@ class Experiment(BaseModel):
             return
         bodies = wiring.description.body_names()
         for i, push in enumerate(self.walk.pushes):
-            if push.body not in bodies:
+            if push.body is not None and push.body not in bodies:
                 raise ConfigError(
                     f"walk.pushes.{i}.body: no body {push.body!r} in "
                     f"{wiring.description.model.name} (bodies: {', '.join(sorted(bodies))})"

@@ -168,9 +168,10 @@ class Plant:
     def held(self) -> bool:
         return self._hold_pose is not None
 
-    def push(self, body: str, force_world_n: ArrayLike, duration_s: float) -> None:
-        """Apply a constant world-frame force at a body's centre of mass for `duration_s`."""
-        body_id = self._id(mujoco.mjtObj.mjOBJ_BODY, body)
+    def push(self, body: str | None, force_world_n: ArrayLike, duration_s: float) -> None:
+        """Apply a constant world-frame force at a body's centre of mass (None: the base's) for
+        `duration_s`."""
+        body_id = self._base_body if body is None else self._id(mujoco.mjtObj.mjOBJ_BODY, body)
         force = np.asarray(force_world_n, dtype=np.float64).reshape(3)
         self._pushes.append(_Push(body_id, force, self.time_s + duration_s))
 

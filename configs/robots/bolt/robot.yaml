@@ -12,11 +12,13 @@ contact_geoms:
 imu_frame: imu
 feet: {left: FL_FOOT, right: FR_FOOT}
 foot_ground_height_m: 0.016
-# Held before the release: feet 0.10 m apart, 0.34 m below the base. The first step starts on
-# the left foot from this pose: the torso 0.05 m from it, about where the lateral period-2 orbit
-# of a 0.12 m step width passes mid-stance (0.047 m), so the first steps start near the orbit.
+# Held before the release: feet 0.10 m apart, 0.34 m below the base, and under the COM along x
+# (HFE 0.8011, KFE -1.4678; with the knee at twice the hip's angle the feet stood 1.8 cm ahead
+# of it, the first step went 0.10 m backward and turned the robot 4°). The first step starts
+# on the left foot from this pose: the torso 0.05 m from it, about where the lateral period-2
+# orbit of a 0.12 m step width passes mid-stance (0.047 m), so the first steps start near it.
 standing_joint_positions_rad:
-  {FL_HAA: -0.2169, FL_HFE: 0.7364, FL_KFE: -1.4728, FR_HAA: 0.2169, FR_HFE: 0.7364, FR_KFE: -1.4728}
+  {FL_HAA: -0.2169, FL_HFE: 0.8011, FL_KFE: -1.4678, FR_HAA: 0.2169, FR_HFE: 0.8011, FR_KFE: -1.4678}
 fall_com_height_m: 0.2     # COM at 0.30 m walking
 # The gantry scaled to 1.25 kg (25 rad/s on the base's position, as for the 32 kg walker); the
 # walker's 2e3 N·m/rad on Bolt's 6e-3 kg·m² base would not integrate stably at 1 ms.

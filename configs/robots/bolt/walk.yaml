@@ -22,17 +22,27 @@ gait:
     # No yaw joint: the steps are placed in a frame turned against the heading error, by
     # 3 × (its error) walking forward or backward, 1 × walking sideways (docs/robots.md).
     steering_gains: [3.0, 1.0]
+    # Walking sideways also against the heading's rate: without it the heading swung 0-50°.
+    sideways_steering_rate_gain_s: 4.0
     speed_integral_gain: 0.4   # without it the CLF-QP drifted sideways at 0.12 m/s over HIL
 qp:
   # Bolt's legs have no yaw joint: its heading is a low-priority task of the QP (heading_*).
-  # Without it both controllers' headings wandered 70-160° in 20 s; with it, 9-20° at most
-  # (stepping in place, 0.4 and -0.2 m/s; docs/robots.md).
-  clf: {contact_axes: xyz, heading_weight: 0.3, heading_kp: 16, heading_kd: 8}
+  # Without it both controllers' headings wandered 70-160° in 20 s (docs/robots.md). Walking
+  # sideways the robot turns toward where it walks; kp 40 holds it nearer than 16 did, 80 cost
+  # speed walking backward, a weight over 0.3 made it fall sideways.
+  clf:
+    contact_axes: xyz
+    heading_weight: 0.3
+    heading_kp: 40
+    heading_kd: 12
+    # 1/ε = 20 rad/s, the TSC-QP's swing-foot rate: with the walker's 0.1 the CLF-QP fell over
+    # HIL walking backward and sideways (docs/robots.md)
+    epsilon: 0.05
   tsc:
     contact_axes: xyz
     heading_weight: 0.3
-    heading_kp: 16
-    heading_kd: 8
+    heading_kp: 40
+    heading_kd: 12
     # rows: COM height, torso roll, torso pitch, swing foot x, y, z
     kp2: [100, 100, 100, 400, 400, 400]
     kd2: [20, 20, 20, 40, 40, 40]
