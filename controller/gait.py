@@ -98,6 +98,17 @@ class LateralGait(BaseModel):
     k_d sat(|v_y|/v_s) ψ̇, ψ̇ over the last two steps (one period of the lateral orbit: each
     single step's yaw swings one way). Sideways, Bolt's heading oscillated 0-50° over ~17 s
     with k_d = 0 and settled within 16° with k_d = 4 (docs/robots.md)."""
+    clamped_step_remaining_s: float | None = Field(None, gt=0.0)
+    """Step-time adaptation: when the lateral law's target lies more than `clamp_margin_m`
+    outside the widths (across to the stance foot's side: a push toward it, which this foot
+    cannot catch; or past `max_step_width_m`), the rest of the step is hurried to last this
+    long, so that the foot lands and the next one swings sooner: over a step the LIP's
+    divergence grows e^(λT), 4.2× over Bolt's 0.25 s. None: never. Bolt, 0.1 s: side pushes
+    of a quarter of its weight for 0.1 s recovered over HIL (none without), half of it by the
+    TSC-QP (docs/robots.md)."""
+    clamp_margin_m: float = Field(0.04, ge=0.0)
+    """At 0.02 m the hurry also fired in plain sideways walking (its narrow steps' targets) and
+    felled the CLF-QP over HIL; at 0.04 it did not."""
     speed_integral_gain: float = Field(0.0, ge=0.0, le=2.0)
     """k_i of the lateral speed correction, as the sagittal one's but on the average over the
     last two steps (one period of the orbit: a single step's sways to one side); 0: none."""
@@ -238,6 +249,11 @@ class GaitState:
     swing_start_y_m: float = 0.0
     """The swing foot's lateral offset from the stance foot at the step's start (3D gait)."""
     target_y_m: float = 0.0
+    lateral_excess_m: float = 0.0
+    """How far outside the widths the lateral law's target lay, last tick (0: within)."""
+    hurry: tuple[float, float, float] | None = None
+    """(t_c s, s_c, rate 1/s) of a hurried step (`LateralGait.clamped_step_remaining_s`): from
+    t_c its phase runs from s_c at this rate."""
     speed_m_s: float = 0.0
     lateral_speed_m_s: float = 0.0
     """The commanded lateral speed, ramped as the forward one (3D gait)."""
@@ -361,8 +377,29 @@ class GaitPlanner:
         return slow_p + weight * (fast_p - slow_p), slow_v + weight * (fast_v - slow_v)
 
     def phase(self, time_s: float) -> float:
-        assert self.state is not None
-        return (time_s - self.state.step_start_s) / self.state.step_duration_s
+        state = self.state
+        assert state is not None
+        if state.hurry is not None:
+            since_s, phase, rate = state.hurry
+            return phase + (time_s - since_s) * rate
+        return (time_s - state.step_start_s) / state.step_duration_s
+
+    def _phase_rate(self) -> float:
+        """ds/dt of the current step (1/T, or a hurried step's rate)."""
+        state = self.state
+        assert state is not None
+        return 1.0 / state.step_duration_s if state.hurry is None else state.hurry[2]
+
+    def _hurry_if_clamped(self, time_s: float, s: float) -> None:
+        """Hurry the rest of the step when this foot cannot land where the lateral law wants
+        it; the phase stays continuous, its rate rises."""
+        state, lateral = self.state, self.params.lateral
+        assert state is not None
+        if lateral is None or lateral.clamped_step_remaining_s is None or state.hurry:
+            return
+        rate = (1.0 - s) / lateral.clamped_step_remaining_s
+        if state.lateral_excess_m > lateral.clamp_margin_m and rate > self._phase_rate():
+            state.hurry = time_s, s, rate
 
     def update(
         self,
@@ -387,6 +424,9 @@ class GaitPlanner:
         if touchdown or s >= self.params.max_step_fraction:
             self._switch(time_s, terms, by_contact=touchdown)
             s = 0.0
+        else:
+            self._hurry_if_clamped(time_s, s)
+            s = self.phase(time_s)
         return self._desired(time_s, s, terms)
 
     def _lip_vectors(self, terms: ModelTerms) -> tuple[np.ndarray, np.ndarray]:
@@ -441,6 +481,7 @@ class GaitPlanner:
         state.stance = new_stance
         state.step_start_s = time_s
         state.step_duration_s = self.params.step_duration_at(state.speed_m_s)
+        state.hurry, state.lateral_excess_m = None, 0.0
         state.swing_start_x_m = self._swing_x(terms, new_stance)
         state.swing_start_y_m = self._swing_x(terms, new_stance, axis=1)
 
@@ -462,17 +503,16 @@ class GaitPlanner:
     def _desired(self, time_s: float, s: float, terms: ModelTerms) -> dict[str, Desired]:
         state, params = self.state, self.params
         assert state is not None
-        shape, duration = self._shape(), state.step_duration_s
+        shape, rate = self._shape(), self._phase_rate()
         hlip = shape.hlip
         offset, velocity = self._lip_vectors(terms)
         p, v = self._along(offset, 0), self._along(velocity, 0)
-        remaining = max(duration * (1.0 - s), 0.0)
+        remaining = max((1.0 - s) / rate, 0.0)
         p_pre, v_pre = hlip.predict(p, v, remaining)
         reference = state.speed_m_s + state.speed_correction_m_s
         target = hlip.step_length(p_pre, v_pre, reference, self.gain(state.speed_m_s))
         longest = params.max_step_length_m
         state.target_m = min(max(target, -longest), longest)
-        rate = 1.0 / duration
         b, db, ddb = self._advance(s)
         span = state.target_m - state.swing_start_x_m
         if s <= 1.0:
@@ -480,7 +520,7 @@ class GaitPlanner:
             z, dz, ddz = lift[0], dlift[0] * rate, ddlift[0] * rate**2
         else:  # late: keep striking down until the contact switch closes
             dz = -params.touchdown_velocity_m_s
-            z, ddz = dz * (s - 1.0) * duration, 0.0
+            z, ddz = dz * (s - 1.0) / rate, 0.0
         x = (state.swing_start_x_m + span * b[0], span * db[0] * rate, span * ddb[0] * rate**2)
         if params.lateral is None:
             swing = Desired(np.array([x[0], z]), np.array([x[1], dz]), np.array([x[2], ddz]))
@@ -517,7 +557,10 @@ class GaitPlanner:
         assert shape.lateral_gain is not None
         target = stepping_law(orbit, p_pre, v_pre, shape.lateral_gain)
         side = -1.0 if left else 1.0  # the swing foot lands on its own side of the stance foot
-        width = min(max(side * target, lateral.min_step_width_m), lateral.max_step_width_m)
+        wanted = side * target
+        narrowest, widest = lateral.min_step_width_m, lateral.max_step_width_m
+        state.lateral_excess_m = max(narrowest - wanted, wanted - widest, 0.0)
+        width = min(max(wanted, narrowest), widest)
         state.target_y_m = side * width
         span = state.target_y_m - state.swing_start_y_m
         return state.swing_start_y_m + span * b, span * db, span * ddb

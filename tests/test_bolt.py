@@ -17,7 +17,7 @@ from controller.robot_model import RobotModel
 from controller.settings import TscSettings
 from controller.trajectories import constant
 from controller.tsc_qp import TscQp
-from controller.walk_run import Push, WalkConfig
+from controller.walk_run import Push, WalkConfig, WalkLog
 from controller.walking import walking_outputs
 from hil.cli.options import load_with_options
 from hil.cli.run_json import run_document
@@ -187,12 +187,52 @@ def test_bolt_steps_sideways_on_command(controller: str) -> None:
 @pytest.mark.parametrize("force_n", [3.0, -3.0])
 def test_bolt_recovers_a_sagittal_push_at_mid_step(controller: str, force_n: float) -> None:
     """A quarter of its weight (3 N, 0.1 s) from behind or in front, stepping in place."""
-    push = Push(time_s=3.0, phase=0.5, force_n=force_n, duration_s=0.1, body="base_link")
+    push = Push(time_s=3.0, phase=0.5, force_n=force_n, duration_s=0.1)
     config = _walk(controller=controller, speed_m_s=0.0, duration_s=8.0, pushes=[push])
     log = run_direct(WIRING.description, WIRING, config)
     assert log.fall_reason is None
     late = log.time_s > 6.0
     assert abs(np.mean(log.com_velocity_x_m_s[late])) < 0.1  # back to stepping in place
+
+
+def _side_push(controller: str, force_n: float, **lateral: object) -> WalkLog:
+    walk = _walk(controller=controller, speed_m_s=0.0, duration_s=8.0)
+    assert walk.gait.lateral is not None
+    gait = walk.gait.model_copy(update={"lateral": walk.gait.lateral.model_copy(update=lateral)})
+    push = Push(time_s=3.0, phase=0.5, force_n=0.0, lateral_force_n=force_n, duration_s=0.1)
+    return run_direct(
+        WIRING.description, WIRING, walk.model_copy(update={"gait": gait, "pushes": [push]})
+    )
+
+
+@pytest.mark.parametrize("controller", ["tsc", "clf"])
+@pytest.mark.parametrize("force_n", [3.0, -3.0])
+def test_bolt_recovers_a_side_push_at_mid_step(controller: str, force_n: float) -> None:
+    """A quarter of its weight from either side: half the time the swing foot cannot catch it
+    without crossing the stance foot, and lands early so the other one can (step-time
+    adaptation, `clamped_step_remaining_s`)."""
+    log = _side_push(controller, force_n)
+    assert log.fall_reason is None
+    late = log.time_s > 6.0
+    assert abs(np.mean(log.com_velocity_y_m_s[late])) < 0.1
+
+
+def test_a_side_push_fells_bolt_without_the_step_time_adaptation() -> None:
+    """The same push, the adaptation off: the step under way runs its full 0.25 s (the
+    divergence grows 4.2× over a step) and the catch comes too late."""
+    log = _side_push("tsc", 3.0, clamped_step_remaining_s=None)
+    assert log.fall_reason is not None
+
+
+def test_a_hurried_step_keeps_its_phase_continuous() -> None:
+    """The hurried step's phase runs on from where it was, only faster: each tick it advances
+    by at most a 0.1 s remainder's 1 ms share, or restarts from 0 at a touchdown."""
+    log = _side_push("tsc", 3.0)
+    step = np.diff(log.phase)
+    restart = log.phase[1:] < 0.02
+    nominal = np.diff(log.time_s) / _walk().gait.step_duration_s
+    assert np.all(restart | ((step > 0) & (step <= 0.01 + 1e-9)))
+    assert np.any(~restart & (step > 1.5 * nominal))  # a step was hurried after the push
 
 
 def test_the_heading_task_turns_the_qp_toward_its_heading() -> None:

@@ -25,6 +25,9 @@ gait:
     # Walking sideways also against the heading's rate: without it the heading swung 0-50°.
     sideways_steering_rate_gain_s: 4.0
     speed_integral_gain: 0.4   # without it the CLF-QP drifted sideways at 0.12 m/s over HIL
+    # A foot that cannot land where the lateral law wants it lands in 0.1 s: without it side
+    # pushes of a quarter of the weight felled both controllers (docs/robots.md).
+    clamped_step_remaining_s: 0.1
 qp:
   # Bolt's legs have no yaw joint: its heading is a low-priority task of the QP (heading_*).
   # Without it both controllers' headings wandered 70-160° in 20 s (docs/robots.md). Walking
