@@ -47,7 +47,9 @@ Each step lasts T (single support only). With s = (t − t_step)/T:
   average speed over that step), clamped to ±`speed_correction_limit_m_s`.
 - 3D (`lateral`, a `LateralGait`): the lateral H-LIP's period-2 orbit of step width w beside
   the sagittal law, the torso's roll and the swing foot's y as outputs, x and y in the gait's
-  frame (the torso's heading, steered against its error, fixed per step); docs/controllers.md.
+  frame (the torso's heading, steered against its error, fixed per step), and step-time
+  adaptation: a swing foot the widths keep from the lateral target finishes its step sooner
+  (`clamped_step_remaining_s`); docs/controllers.md.
 """
 
 import math
@@ -345,7 +347,8 @@ class GaitPlanner:
         heading = math.atan2(rotation[1, 0], rotation[0, 0])
         state.step_headings = (*state.step_headings[-2:], (time_s, heading))
         then_s, then = state.step_headings[0]
-        rate = (heading - then) / (time_s - then_s) if time_s > then_s else 0.0
+        turned = math.remainder(heading - then, math.tau)  # across ±π too
+        rate = turned / (time_s - then_s) if time_s > then_s else 0.0
         forward, sideways = state.speed_m_s, state.lateral_speed_m_s
         v_s, (k_x, k_y) = lateral.steering_speed_m_s, lateral.steering_gains
         along, across = min(max(forward / v_s, -1.0), 1.0), min(abs(sideways) / v_s, 1.0)
