@@ -95,11 +95,13 @@ class LateralGait(BaseModel):
     ways."""
     steering_speed_m_s: float = Field(0.1, gt=0.0)
     """v_s, the commanded speed from which the steering acts in full."""
-    sideways_steering_rate_gain_s: float = Field(0.0, ge=0.0)
-    """k_d (s): walking sideways the frame also turns against the heading's rate, ψ_g −=
-    k_d sat(|v_y|/v_s) ψ̇, ψ̇ over the last two steps (one period of the lateral orbit: each
-    single step's yaw swings one way). Sideways, Bolt's heading oscillated 0-50° over ~17 s
-    with k_d = 0 and settled within 16° with k_d = 4 (docs/robots.md)."""
+    steering_rate_gains: tuple[float, float] = (0.0, 0.0)
+    """(k_dx, k_dy) in s: the frame also turns against the heading's rate, ψ_g −= (k_dx
+    sat(v_x/v_s) + k_dy sat(|v_y|/v_s)) ψ̇, ψ̇ over the last two steps (one period of the
+    lateral orbit: each single step's yaw swings one way). Bolt: sideways its heading swung
+    0-50° over ~17 s with k_dy = 0, within 16° with 4; walking backward over HIL the CLF-QP's
+    heading swung ±10° (the frame ±40°) and it walked 12% short with k_dx = 0, within 7° and
+    0.5% with 2 (docs/robots.md)."""
     clamped_step_remaining_s: float | None = Field(None, gt=0.0)
     """Step-time adaptation: when the lateral law's target lies more than `clamp_margin_m`
     outside the widths (across to the stance foot's side: a push toward it, which this foot
@@ -338,7 +340,7 @@ class GaitPlanner:
     def _heading(self, time_s: float, terms: ModelTerms) -> tuple[float, float]:
         """(cos ψ_g, sin ψ_g) of the gait's frame for the step beginning now: the torso's
         heading ψ steered back toward the world's x (`LateralGait.steering_gains`, and
-        `sideways_steering_rate_gain_s` on its rate); a planar gait's is the world's."""
+        `steering_rate_gains` on its rate); a planar gait's is the world's."""
         state, lateral = self.state, self.params.lateral
         assert state is not None
         if lateral is None:
@@ -351,9 +353,10 @@ class GaitPlanner:
         rate = turned / (time_s - then_s) if time_s > then_s else 0.0
         forward, sideways = state.speed_m_s, state.lateral_speed_m_s
         v_s, (k_x, k_y) = lateral.steering_speed_m_s, lateral.steering_gains
+        k_dx, k_dy = lateral.steering_rate_gains
         along, across = min(max(forward / v_s, -1.0), 1.0), min(abs(sideways) / v_s, 1.0)
         angle = heading - (k_x * along + k_y * across) * heading
-        angle -= lateral.sideways_steering_rate_gain_s * across * rate
+        angle -= (k_dx * along + k_dy * across) * rate
         return math.cos(angle), math.sin(angle)
 
     def _along(self, world: np.ndarray, axis: int) -> float:
