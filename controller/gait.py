@@ -100,8 +100,8 @@ class LateralGait(BaseModel):
     sat(v_x/v_s) + k_dy sat(|v_y|/v_s)) ψ̇, ψ̇ over the last two steps (one period of the
     lateral orbit: each single step's yaw swings one way). Bolt: sideways its heading swung
     0-50° over ~17 s with k_dy = 0, within 16° with 4; walking backward over HIL the CLF-QP's
-    heading swung ±10° (the frame ±40°) and it walked 12% short with k_dx = 0, within 7° and
-    0.5% with 2 (docs/robots.md)."""
+    heading swung ±10° (the frame ±40°) and it walked 12% short with k_dx = 0, within 8° and
+    1.5% with 1 (2 overshot: 15° walking forward; docs/robots.md)."""
     clamped_step_remaining_s: float | None = Field(None, gt=0.0)
     """Step-time adaptation: when the lateral law's target lies more than `clamp_margin_m`
     outside the widths (across to the stance foot's side: a push toward it, which this foot

@@ -24,7 +24,7 @@ gait:
     steering_gains: [3.0, 1.0]
     # ... and against the heading's rate (k_dx, k_dy): without it the heading swung 0-50°
     # sideways, and ±10° walking backward (the CLF-QP over HIL, 12% short of its speed).
-    steering_rate_gains: [2.0, 4.0]
+    steering_rate_gains: [1.0, 4.0]
     speed_integral_gain: 0.4   # without it the CLF-QP drifted sideways at 0.12 m/s over HIL
     # A foot that cannot land where the lateral law wants it lands in 0.1 s: without it side
     # pushes of a quarter of the weight felled both controllers (docs/robots.md).
