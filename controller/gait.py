@@ -430,9 +430,8 @@ class GaitPlanner:
         if touchdown or s >= self.params.max_step_fraction:
             self._switch(time_s, terms, by_contact=touchdown)
             s = 0.0
-        else:
+        else:  # a hurry starts at this phase, s, so s stands
             self._hurry_if_clamped(time_s, s)
-            s = self.phase(time_s)
         return self._desired(time_s, s, terms)
 
     def _lip_vectors(self, terms: ModelTerms) -> tuple[np.ndarray, np.ndarray]:
