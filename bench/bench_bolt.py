@@ -5,6 +5,7 @@ mid-step while stepping in place, from each side, as fractions of Bolt's weight.
 cells over the HIL path: `hil sweep run configs/sweeps/bolt_walk.yaml`.
 
 Run: .venv/bin/python -m bench.bench_bolt [--duration-s 60] [--push-s 8]
+     [--push-fractions 0.125,0.25,0.5,0.75]   (--duration-s 0: the push table alone)
 """
 
 import argparse
@@ -20,7 +21,7 @@ from hil.rig.direct import run_direct
 from hil.sweep.spec import load_sweep
 
 WIRING = load_wiring(configs.path("robots/bolt/wiring.yaml"))
-PUSH_FRACTIONS = (0.125, 0.25, 0.5)
+PUSH_FRACTIONS = (0.125, 0.25, 0.5, 0.75)
 """Push forces as fractions of Bolt's weight (12.3 N), for 0.1 s."""
 PUSH_SIDES = {"behind": (1.0, 0.0), "front": (-1.0, 0.0), "right": (0.0, 1.0), "left": (0.0, -1.0)}
 """Where the push comes from → the force's direction (x, y) in world."""
@@ -68,20 +69,20 @@ def walking_table(duration_s: float) -> None:
         )
 
 
-def push_table(duration_s: float) -> None:
+def push_table(duration_s: float, fractions: tuple[float, ...]) -> None:
     weight_n = RobotModel(WIRING.description).total_mass_kg * 9.81
     print(
         f"\nBolt, direct loop, pushes of 0.1 s at mid-step (phase 0.5 after the first "
         f"touchdown from 3 s), stepping in place, {duration_s:g} s; weight {weight_n:.2f} N"
     )
-    print(f"{'QP':<4}{'side':<8}" + "".join(f"{f:>14g} W" for f in PUSH_FRACTIONS))
+    print(f"{'QP':<4}{'side':<8}" + "".join(f"{f:>14g} W" for f in fractions))
     base = Experiment.model_validate(
         load_sweep(configs.path("sweeps/bolt_walk.yaml")).cells[0].experiment
     ).walk
     for controller in ("tsc", "clf"):
         for side, (x, y) in PUSH_SIDES.items():
             cells = []
-            for fraction in PUSH_FRACTIONS:
+            for fraction in fractions:
                 force_n = fraction * weight_n
                 push = Push(
                     time_s=3.0,
@@ -102,10 +103,17 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--duration-s", type=float, default=60.0)
     parser.add_argument("--push-s", type=float, default=8.0)
+    parser.add_argument(
+        "--push-fractions",
+        type=lambda text: tuple(float(f) for f in text.split(",")),
+        default=PUSH_FRACTIONS,
+        help="the pushes as fractions of Bolt's weight, comma-separated",
+    )
     args = parser.parse_args()
     print(machine_line())
-    walking_table(args.duration_s)
-    push_table(args.push_s)
+    if args.duration_s > 0:
+        walking_table(args.duration_s)
+    push_table(args.push_s, args.push_fractions)
 
 
 if __name__ == "__main__":

@@ -47,9 +47,10 @@ Each step lasts T (single support only). With s = (t − t_step)/T:
   average speed over that step), clamped to ±`speed_correction_limit_m_s`.
 - 3D (`lateral`, a `LateralGait`): the lateral H-LIP's period-2 orbit of step width w beside
   the sagittal law, the torso's roll and the swing foot's y as outputs, x and y in the gait's
-  frame (the torso's heading, steered against its error, fixed per step), and step-time
-  adaptation: a swing foot the widths keep from the lateral target finishes its step sooner
-  (`clamped_step_remaining_s`); docs/controllers.md.
+  frame (the torso's heading, steered against its error, fixed per step); docs/controllers.md.
+- Step-time adaptation, per axis (`clamped_step_remaining_s`, of the gait for x and of
+  `lateral` for y): a swing foot whose law's target lies past what it may reach (the longest
+  step, the widths) finishes its step sooner, so that the next foot swings sooner.
 """
 
 import math
@@ -157,6 +158,15 @@ class GaitParams(BaseModel):
     """Inner coefficient e of the swing foot's horizontal Bézier [0, 0, e, 1 − e, 1, 1]."""
     touchdown_velocity_m_s: float = Field(0.28, ge=0.0, lt=2.0)
     max_step_length_m: float = Field(0.62, gt=0.0)
+    clamped_step_remaining_s: float | None = Field(None, gt=0.0)
+    """Step-time adaptation along x, as `LateralGait.clamped_step_remaining_s` across: when the
+    sagittal law's target lies more than `clamp_margin_m` past ±`max_step_length_m` (a push
+    this step cannot catch), the rest of the step is hurried to last this long. None: never.
+    Bolt, 0.1 s: in the direct loop both QPs recover 0.1 s pushes of 0.55-0.9 of its weight
+    from behind and in front but the CLF-QP's 0.75 and 0.85 from behind; without it the TSC-QP
+    fell from 8 N (0.65), the CLF-QP from 7 N (docs/robots.md). The walker's 30 N·s forward push
+    is not helped: over HIL the TSC-QP fell at 4.1-4.2 s with 0.15-0.25 s, 5.0 s without."""
+    clamp_margin_m: float = Field(0.0, ge=0.0)
     acceleration_m_s2: float = Field(0.5, gt=0.0, description="limit on the commanded speed")
     touchdown_guard: float = Field(0.7, gt=0.0, lt=1.0)
     max_step_fraction: float = Field(1.2, ge=1.0, le=2.0)
@@ -255,8 +265,10 @@ class GaitState:
     target_y_m: float = 0.0
     lateral_excess_m: float = 0.0
     """How far outside the widths the lateral law's target lay, last tick (0: within)."""
+    sagittal_excess_m: float = 0.0
+    """How far past the longest step the sagittal law's target lay, last tick (0: within)."""
     hurry: tuple[float, float, float] | None = None
-    """(t_c s, s_c, rate 1/s) of a hurried step (`LateralGait.clamped_step_remaining_s`): from
+    """(t_c s, s_c, rate 1/s) of a hurried step (`clamped_step_remaining_s`): from
     t_c its phase runs from s_c at this rate."""
     speed_m_s: float = 0.0
     lateral_speed_m_s: float = 0.0
@@ -397,15 +409,23 @@ class GaitPlanner:
         return 1.0 / state.step_duration_s if state.hurry is None else state.hurry[2]
 
     def _hurry_if_clamped(self, time_s: float, s: float) -> None:
-        """Hurry the rest of the step when this foot cannot land where the lateral law wants
-        it; the phase stays continuous, its rate rises."""
-        state, lateral = self.state, self.params.lateral
+        """Hurry the rest of the step when this foot cannot land where the sagittal or the
+        lateral law wants it; the phase stays continuous, its rate rises."""
+        state, params, lateral = self.state, self.params, self.params.lateral
         assert state is not None
-        if lateral is None or lateral.clamped_step_remaining_s is None or state.hurry:
+        if state.hurry:
             return
-        rate = (1.0 - s) / lateral.clamped_step_remaining_s
-        if state.lateral_excess_m > lateral.clamp_margin_m and rate > self._phase_rate():
-            state.hurry = time_s, s, rate
+        clamped = [
+            (params.clamped_step_remaining_s, state.sagittal_excess_m > params.clamp_margin_m)
+        ]
+        if lateral is not None:
+            excess = state.lateral_excess_m > lateral.clamp_margin_m
+            clamped.append((lateral.clamped_step_remaining_s, excess))
+        for remaining_s, outside in clamped:
+            rate = 0.0 if remaining_s is None or not outside else (1.0 - s) / remaining_s
+            if rate > self._phase_rate():
+                state.hurry = time_s, s, rate
+                return
 
     def update(
         self,
@@ -486,7 +506,7 @@ class GaitPlanner:
         state.stance = new_stance
         state.step_start_s = time_s
         state.step_duration_s = self.params.step_duration_at(state.speed_m_s)
-        state.hurry, state.lateral_excess_m = None, 0.0
+        state.hurry, state.lateral_excess_m, state.sagittal_excess_m = None, 0.0, 0.0
         state.swing_start_x_m = self._swing_x(terms, new_stance)
         state.swing_start_y_m = self._swing_x(terms, new_stance, axis=1)
 
@@ -517,6 +537,7 @@ class GaitPlanner:
         reference = state.speed_m_s + state.speed_correction_m_s
         target = hlip.step_length(p_pre, v_pre, reference, self.gain(state.speed_m_s))
         longest = params.max_step_length_m
+        state.sagittal_excess_m = max(abs(target) - longest, 0.0)
         state.target_m = min(max(target, -longest), longest)
         b, db, ddb = self._advance(s)
         span = state.target_m - state.swing_start_x_m

@@ -1,6 +1,7 @@
 """ODRI Bolt, the 3D biped: its model file against example-robot-data's URDF, the lateral
 H-LIP, its walking defaults, and walking in the direct loop and over the HIL path."""
 
+from collections.abc import Mapping
 from pathlib import Path
 
 import numpy as np
@@ -195,13 +196,24 @@ def test_bolt_recovers_a_sagittal_push_at_mid_step(controller: str, force_n: flo
     assert abs(np.mean(log.com_velocity_x_m_s[late])) < 0.1  # back to stepping in place
 
 
-def _side_push(controller: str, force_n: float, **lateral: object) -> WalkLog:
+def _push(
+    controller: str,
+    force_n: float = 0.0,
+    lateral_force_n: float = 0.0,
+    gait: Mapping[str, object] | None = None,
+    lateral: Mapping[str, object] | None = None,
+) -> WalkLog:
+    """Stepping in place, a push of 0.1 s at mid-step after 3 s; `gait`, `lateral`: settings
+    changed from Bolt's."""
     walk = _walk(controller=controller, speed_m_s=0.0, duration_s=8.0)
     assert walk.gait.lateral is not None
-    gait = walk.gait.model_copy(update={"lateral": walk.gait.lateral.model_copy(update=lateral)})
-    push = Push(time_s=3.0, phase=0.5, force_n=0.0, lateral_force_n=force_n, duration_s=0.1)
+    sideways = walk.gait.lateral.model_copy(update=dict(lateral or {}))
+    settings = walk.gait.model_copy(update={**(gait or {}), "lateral": sideways})
+    push = Push(
+        time_s=3.0, phase=0.5, force_n=force_n, lateral_force_n=lateral_force_n, duration_s=0.1
+    )
     return run_direct(
-        WIRING.description, WIRING, walk.model_copy(update={"gait": gait, "pushes": [push]})
+        WIRING.description, WIRING, walk.model_copy(update={"gait": settings, "pushes": [push]})
     )
 
 
@@ -211,7 +223,7 @@ def test_bolt_recovers_a_side_push_at_mid_step(controller: str, force_n: float) 
     """A quarter of its weight from either side: half the time the swing foot cannot catch it
     without crossing the stance foot, and lands early so the other one can (step-time
     adaptation, `clamped_step_remaining_s`)."""
-    log = _side_push(controller, force_n)
+    log = _push(controller, lateral_force_n=force_n)
     assert log.fall_reason is None
     late = log.time_s > 6.0
     assert abs(np.mean(log.com_velocity_y_m_s[late])) < 0.1
@@ -220,14 +232,39 @@ def test_bolt_recovers_a_side_push_at_mid_step(controller: str, force_n: float) 
 def test_a_side_push_fells_bolt_without_the_step_time_adaptation() -> None:
     """The same push, the adaptation off: the step under way runs its full 0.25 s (the
     divergence grows 4.2× over a step) and the catch comes too late."""
-    log = _side_push("tsc", 3.0, clamped_step_remaining_s=None)
+    log = _push("tsc", lateral_force_n=3.0, lateral={"clamped_step_remaining_s": None})
+    assert log.fall_reason is not None
+
+
+@pytest.mark.parametrize("controller", ["tsc", "clf"])
+@pytest.mark.parametrize("force_n", [8.0, -8.0])
+def test_bolt_recovers_two_thirds_of_its_weight_from_behind_and_in_front(
+    controller: str, force_n: float
+) -> None:
+    """8 N for 0.1 s (0.65 W): the sagittal law then asks for more than the 0.25 m step, and
+    the step under way is hurried (`GaitParams.clamped_step_remaining_s`). Both recover every
+    push of 7-11 N in 0.5 N steps but the CLF-QP's 9.0 and 10.5 N from behind (a scratch scan,
+    2026-12-24; `bench_bolt --push-fractions` gives the same edge in fractions of the weight)."""
+    log = _push(controller, force_n=force_n)
+    assert log.fall_reason is None
+    late = log.time_s > 6.0
+    assert abs(np.mean(log.com_velocity_x_m_s[late])) < 0.1
+
+
+@pytest.mark.parametrize("controller", ["tsc", "clf"])
+def test_a_push_from_behind_fells_bolt_without_the_sagittal_step_time_adaptation(
+    controller: str,
+) -> None:
+    """The same 8 N from behind, the adaptation off (the TSC-QP falls from 8 N, the CLF-QP
+    from 7 N)."""
+    log = _push(controller, force_n=8.0, gait={"clamped_step_remaining_s": None})
     assert log.fall_reason is not None
 
 
 def test_a_hurried_step_keeps_its_phase_continuous() -> None:
     """The hurried step's phase runs on from where it was, only faster: each tick it advances
     by at most a 0.1 s remainder's 1 ms share, or restarts from 0 at a touchdown."""
-    log = _side_push("tsc", 3.0)
+    log = _push("tsc", lateral_force_n=3.0)
     step = np.diff(log.phase)
     restart = log.phase[1:] < 0.02
     nominal = np.diff(log.time_s) / _walk().gait.step_duration_s

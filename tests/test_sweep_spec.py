@@ -127,7 +127,7 @@ def test_a_mistake_is_an_error_naming_the_cell_and_key(
 def test_every_shipped_sweep_validates_all_its_cells() -> None:
     cells = {f.name: len(load_sweep(f).cells) for f in configs.path("sweeps").glob("*.yaml")}
     assert cells == {
-        "bolt_push.yaml": 24,
+        "bolt_push.yaml": 32,
         "bolt_walk.yaml": 12,
         "fast_walk.yaml": 12,
         "impulse_map.yaml": 48,

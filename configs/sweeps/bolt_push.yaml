@@ -1,6 +1,6 @@
 # Bolt's push recovery over the HIL path: pushes of 0.1 s at mid-step while stepping in place,
-# from behind, the front, the right and the left, of 1/8, 1/4 and 1/2 of Bolt's weight
-# (12.30 N: 1.54, 3.08, 6.15 N), both controllers: 24 cells of 8 s. The direct loop's table:
+# from behind, the front, the right and the left, of 1/8, 1/4, 1/2 and 3/4 of Bolt's weight
+# (12.30 N: 1.54, 3.08, 6.15, 9.23 N), both controllers: 32 cells of 8 s. The direct loop's table:
 # `python -m bench.bench_bolt` (docs/robots.md).
 #   hil sweep run configs/sweeps/bolt_push.yaml -o sweeps/bolt_push
 base:
@@ -13,5 +13,7 @@ base:
 axes:
   walk.controller: [clf, tsc]
 zip:
-  - walk.pushes.0.force_n: [1.54, 3.08, 6.15, -1.54, -3.08, -6.15, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
-    walk.pushes.0.lateral_force_n: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.54, 3.08, 6.15, -1.54, -3.08, -6.15]
+  - walk.pushes.0.force_n: [1.54, 3.08, 6.15, 9.23, -1.54, -3.08, -6.15, -9.23,
+                             0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
+    walk.pushes.0.lateral_force_n: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
+                                    1.54, 3.08, 6.15, 9.23, -1.54, -3.08, -6.15, -9.23]
