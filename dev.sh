@@ -33,7 +33,8 @@ case "$job" in
         "$VENV/bin/ruff" format --check .
         "$VENV/bin/mypy"
         "$VENV/bin/lint-imports"
-        exec "$VENV/bin/pytest" "$@"
+        # every core: the SocketCAN suite's VM on one, the rest beside it (-n 0: one process)
+        exec "$VENV/bin/pytest" -n auto --dist worksteal "$@"
         ;;
     bench)
         for script in bench/bench_*.py; do
