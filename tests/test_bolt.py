@@ -184,18 +184,6 @@ def test_bolt_steps_sideways_on_command(controller: str) -> None:
     assert 0.08 < log.mean_lateral_speed_m_s() < 0.2 and abs(log.mean_speed_m_s()) < 0.05
 
 
-@pytest.mark.parametrize("controller", ["tsc", "clf"])
-@pytest.mark.parametrize("force_n", [3.0, -3.0])
-def test_bolt_recovers_a_sagittal_push_at_mid_step(controller: str, force_n: float) -> None:
-    """A quarter of its weight (3 N, 0.1 s) from behind or in front, stepping in place."""
-    push = Push(time_s=3.0, phase=0.5, force_n=force_n, duration_s=0.1)
-    config = _walk(controller=controller, speed_m_s=0.0, duration_s=8.0, pushes=[push])
-    log = run_direct(WIRING.description, WIRING, config)
-    assert log.fall_reason is None
-    late = log.time_s > 6.0
-    assert abs(np.mean(log.com_velocity_x_m_s[late])) < 0.1  # back to stepping in place
-
-
 def _push(
     controller: str,
     force_n: float = 0.0,
@@ -238,7 +226,7 @@ def test_a_side_push_fells_bolt_without_the_step_time_adaptation() -> None:
 
 @pytest.mark.parametrize("controller", ["tsc", "clf"])
 @pytest.mark.parametrize("force_n", [8.0, -8.0])
-def test_bolt_recovers_two_thirds_of_its_weight_from_behind_and_in_front(
+def test_bolt_recovers_a_sagittal_push_of_two_thirds_its_weight_at_mid_step(
     controller: str, force_n: float
 ) -> None:
     """8 N for 0.1 s (0.65 W): the sagittal law then asks for more than the 0.25 m step, and
