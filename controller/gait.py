@@ -163,9 +163,10 @@ class GaitParams(BaseModel):
     sagittal law's target lies more than `clamp_margin_m` past ±`max_step_length_m` (a push
     this step cannot catch), the rest of the step is hurried to last this long. None: never.
     Bolt, 0.1 s: in the direct loop both QPs recover 0.1 s pushes of 0.55-0.9 of its weight
-    from behind and in front but the CLF-QP's 0.75 and 0.85 from behind; without it the TSC-QP
-    fell from 8 N (0.65), the CLF-QP from 7 N (docs/robots.md). The walker's 30 N·s forward push
-    is not helped: over HIL the TSC-QP fell at 4.1-4.2 s with 0.15-0.25 s, 5.0 s without."""
+    from behind and in front, with a ragged edge (the CLF-QP fell to some from behind); without
+    it the TSC-QP fell from 8 N (0.65), the CLF-QP from 7 N (docs/robots.md). The walker's
+    30 N·s forward push is not helped: over HIL the TSC-QP fell at 4.1-4.2 s with 0.15-0.25 s,
+    5.0 s without."""
     clamp_margin_m: float = Field(0.0, ge=0.0)
     acceleration_m_s2: float = Field(0.5, gt=0.0, description="limit on the commanded speed")
     touchdown_guard: float = Field(0.7, gt=0.0, lt=1.0)

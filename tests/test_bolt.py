@@ -230,9 +230,9 @@ def test_bolt_recovers_a_sagittal_push_of_two_thirds_its_weight_at_mid_step(
     controller: str, force_n: float
 ) -> None:
     """8 N for 0.1 s (0.65 W): the sagittal law then asks for more than the 0.25 m step, and
-    the step under way is hurried (`GaitParams.clamped_step_remaining_s`). Both recover every
-    push of 7-11 N in 0.5 N steps but the CLF-QP's 9.0 and 10.5 N from behind (a scratch scan,
-    2026-12-24; `bench_bolt --push-fractions` gives the same edge in fractions of the weight)."""
+    the step under way is hurried (`GaitParams.clamped_step_remaining_s`). With the CLF-QP's
+    former heading k_d 12 both recovered every push of 7-11 N in 0.5 N steps but the CLF-QP's
+    9.0 and 10.5 N from behind (a scratch scan, 2026-12-24): 8 N has neighbours on both sides."""
     log = _push(controller, force_n=force_n)
     assert log.fall_reason is None
     late = log.time_s > 6.0

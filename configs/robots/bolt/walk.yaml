@@ -41,7 +41,9 @@ qp:
     contact_axes: xyz
     heading_weight: 0.3
     heading_kp: 40
-    heading_kd: 12
+    # 14: with 12 the CLF-QP's heading stepping in place over HIL swung ±6° growing to ±12°
+    # over 60 s; 14 holds it within 7° (16 and 20 swung sideways to 38° and 25°)
+    heading_kd: 14
     # 1/ε = 20 rad/s, the TSC-QP's swing-foot rate: with the walker's 0.1 the CLF-QP fell over
     # HIL walking backward and sideways (docs/robots.md)
     epsilon: 0.05
