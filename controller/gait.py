@@ -163,8 +163,9 @@ class GaitParams(BaseModel):
     sagittal law's target lies more than `clamp_margin_m` past ±`max_step_length_m` (a push
     this step cannot catch), the rest of the step is hurried to last this long. None: never.
     Bolt, 0.1 s: in the direct loop both QPs recover 0.1 s pushes of 0.55-0.9 of its weight
-    from behind and in front, with a ragged edge (the CLF-QP fell to some from behind); without
-    it the TSC-QP fell from 8 N (0.65), the CLF-QP from 7 N (docs/robots.md). The walker's
+    from behind and in front, on a ragged edge (at its former heading k_d 12 the CLF-QP fell to
+    0.75 and 0.85 from behind); without it the TSC-QP fell from 8 N (0.65), the CLF-QP from 7 N
+    (docs/robots.md). The walker's
     30 N·s forward push is not helped: over HIL the TSC-QP fell at 4.1-4.2 s with 0.15-0.25 s,
     5.0 s without."""
     clamp_margin_m: float = Field(0.0, ge=0.0)
@@ -423,7 +424,9 @@ class GaitPlanner:
             excess = state.lateral_excess_m > lateral.clamp_margin_m
             clamped.append((lateral.clamped_step_remaining_s, excess))
         for remaining_s, outside in clamped:
-            rate = 0.0 if remaining_s is None or not outside else (1.0 - s) / remaining_s
+            if remaining_s is None or not outside:
+                continue
+            rate = (1.0 - s) / remaining_s
             if rate > self._phase_rate():
                 state.hurry = time_s, s, rate
                 return

@@ -243,8 +243,8 @@ def test_bolt_recovers_a_sagittal_push_of_two_thirds_its_weight_at_mid_step(
 def test_a_push_from_behind_fells_bolt_without_the_sagittal_step_time_adaptation(
     controller: str,
 ) -> None:
-    """The same 8 N from behind, the adaptation off (the TSC-QP falls from 8 N, the CLF-QP
-    from 7 N)."""
+    """The same 8 N from behind, the adaptation off (at the CLF-QP's former heading k_d 12 the
+    TSC-QP fell from 8 N, the CLF-QP from 7 N)."""
     log = _push(controller, force_n=8.0, gait={"clamped_step_remaining_s": None})
     assert log.fall_reason is not None
 

@@ -13,7 +13,8 @@ gait:
   touchdown_velocity_m_s: 0.2
   max_step_length_m: 0.25
   # A foot that cannot reach the sagittal law's target lands in 0.1 s: without it pushes of 3/4
-  # of the weight from behind or in front felled both controllers (docs/robots.md).
+  # of the weight from behind or in front felled both controllers in the direct loop, and half
+  # of it the CLF-QP over HIL (docs/robots.md).
   clamped_step_remaining_s: 0.1
   speed_correction_limit_m_s: 0.3
   lip_point: com               # the torso frame sits 1.8 cm ahead of the COM: stepping in place
