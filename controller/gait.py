@@ -114,6 +114,12 @@ class LateralGait(BaseModel):
     clamp_margin_m: float = Field(0.04, ge=0.0)
     """At 0.02 m the hurry also fired in plain sideways walking (its narrow steps' targets) and
     felled the CLF-QP over HIL; at 0.04 it did not."""
+    heading_feedforward_rad_s2_per_m_s: float = 0.0
+    """k_ψ: the heading task's desired yaw acceleration is ψ̈ᵈ = −k_ψ v_y (v_y the commanded
+    lateral speed, ramped), so its PD acts on what is left. Walking sideways Bolt turns toward
+    where it walks (~4°/s at 0.15 m/s, with the steering on), a steady yaw moment the heading
+    PD alone met at an error of 8-12° (its k_p 40: 0.15-0.2 rad for the ~7 rad/s² it needs);
+    k_ψ = 50 gives that moment at zero error (docs/robots.md)."""
     speed_integral_gain: float = Field(0.0, ge=0.0, le=2.0)
     """k_i of the lateral speed correction, as the sagittal one's but on the average over the
     last two steps (one period of the orbit: a single step's sways to one side); 0: none."""
@@ -563,7 +569,19 @@ class GaitPlanner:
                 np.array([c * x[1] - s_ * y[1], s_ * x[1] + c * y[1], dz]),
                 np.array([c * x[2] - s_ * y[2], s_ * x[2] + c * y[2], ddz]),
             )
-        return {**self._held, "swing_foot": swing}
+        return {**self._held, **self._heading_desired(), "swing_foot": swing}
+
+    def _heading_desired(self) -> dict[str, Desired]:
+        """The heading task's reference when the lateral command asks for a yaw acceleration
+        (`LateralGait.heading_feedforward_rad_s2_per_m_s`); otherwise the held one."""
+        state, lateral = self.state, self.params.lateral
+        assert state is not None
+        if lateral is None or not (
+            lateral.heading_feedforward_rad_s2_per_m_s and state.lateral_speed_m_s
+        ):
+            return {}
+        acceleration = -lateral.heading_feedforward_rad_s2_per_m_s * state.lateral_speed_m_s
+        return {"heading": Desired(np.zeros(1), np.zeros(1), np.array([acceleration]))}
 
     def _lateral(
         self,

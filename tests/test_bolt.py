@@ -170,18 +170,34 @@ def test_bolt_walks_in_the_direct_loop(controller: str, speed_m_s: float) -> Non
     assert max(log.tracking_rms().values()) < 0.01
 
 
+def _sideways(controller: str, speed_m_s: float, **lateral: object) -> WalkLog:
+    """12 s of the lateral orbit at `speed_m_s`, `lateral` settings changed from Bolt's: the
+    steering against the heading's rate turns the path forward for a second or two after the
+    start, and the heading's largest turn comes 4-8 s in (docs/robots.md)."""
+    walk = _walk(controller=controller, speed_m_s=0.0, lateral_speed_m_s=speed_m_s, duration_s=12.0)
+    assert walk.gait.lateral is not None
+    sideways = walk.gait.lateral.model_copy(update=lateral)
+    gait = walk.gait.model_copy(update={"lateral": sideways})
+    return run_direct(WIRING.description, WIRING, walk.model_copy(update={"gait": gait}))
+
+
 @pytest.mark.parametrize("controller", ["tsc", "clf"])
-def test_bolt_steps_sideways_on_command(controller: str) -> None:
-    """The lateral orbit at +0.15 m/s: the robot moves to its left. 12 s: the steering against
-    the heading's rate turns the path forward for a second or two after the start
-    (docs/robots.md)."""
-    log = run_direct(
-        WIRING.description,
-        WIRING,
-        _walk(controller=controller, speed_m_s=0.0, lateral_speed_m_s=0.15, duration_s=12.0),
-    )
+@pytest.mark.parametrize("speed_m_s", [0.15, -0.15])
+def test_bolt_steps_sideways_on_command_holding_its_heading(
+    controller: str, speed_m_s: float
+) -> None:
+    """The robot moves to the side it is told, its heading within 10° (the heading task's
+    feed-forward against the turn toward where it walks)."""
+    log = _sideways(controller, speed_m_s)
     assert log.fall_reason is None
-    assert 0.08 < log.mean_lateral_speed_m_s() < 0.2 and abs(log.mean_speed_m_s()) < 0.05
+    assert 0.08 < speed_m_s * log.mean_lateral_speed_m_s() / abs(speed_m_s) < 0.2
+    assert abs(log.mean_speed_m_s()) < 0.05 and log.heading_deg()[1] < 10.0
+
+
+def test_walking_sideways_turns_bolt_without_the_heading_feedforward() -> None:
+    """The same walk without it turns toward where it walks, past 15° (18.5° in 12 s)."""
+    log = _sideways("tsc", 0.15, heading_feedforward_rad_s2_per_m_s=0.0)
+    assert log.fall_reason is None and log.heading_deg()[1] > 15.0
 
 
 def _push(

@@ -29,6 +29,9 @@ gait:
     # ... and against the heading's rate (k_dx, k_dy): without it the heading swung 0-50°
     # sideways, and ±10° walking backward (the CLF-QP over HIL, 12% short of its speed).
     steering_rate_gains: [1.0, 4.0]
+    # Walking sideways Bolt turns toward where it walks: the heading task is fed the yaw
+    # acceleration against it, −50 v_y rad/s² (without it the heading reached 15-21° over HIL).
+    heading_feedforward_rad_s2_per_m_s: 50.0
     speed_integral_gain: 0.4   # without it the CLF-QP drifted sideways at 0.12 m/s over HIL
     # A foot that cannot land where the lateral law wants it lands in 0.1 s: without it side
     # pushes of a quarter of the weight felled both controllers (docs/robots.md).
@@ -42,9 +45,10 @@ qp:
     contact_axes: xyz
     heading_weight: 0.3
     heading_kp: 40
-    # 14: with 12 the CLF-QP's heading stepping in place over HIL swung ±6° growing to ±12°
-    # over 60 s; 14 holds it within 7° (16 and 20 swung sideways to 38° and 25°)
-    heading_kd: 14
+    # 13: with 12 the CLF-QP's heading stepping in place over HIL swung ±6° growing to ±12°
+    # over 60 s; with 14 walking sideways over HIL it climbed to 15° and swung ±15° (16 and 20:
+    # to 38° and 25°)
+    heading_kd: 13
     # 1/ε = 20 rad/s, the TSC-QP's swing-foot rate: with the walker's 0.1 the CLF-QP fell over
     # HIL walking backward and sideways (docs/robots.md)
     epsilon: 0.05
