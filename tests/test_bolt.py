@@ -190,7 +190,7 @@ def test_bolt_steps_sideways_on_command_holding_its_heading(
     feed-forward against the turn toward where it walks)."""
     log = _sideways(controller, speed_m_s)
     assert log.fall_reason is None
-    assert 0.08 < speed_m_s * log.mean_lateral_speed_m_s() / abs(speed_m_s) < 0.2
+    assert 0.08 < np.sign(speed_m_s) * log.mean_lateral_speed_m_s() < 0.2
     assert abs(log.mean_speed_m_s()) < 0.05 and log.heading_deg()[1] < 10.0
 
 
