@@ -25,7 +25,6 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
-from scipy import optimize, stats
 
 from hil.calibration.limits import (
     CURRENT_LIMIT,
@@ -242,6 +241,10 @@ def fit_envelope(
         x0 += [getattr(guess, field) for field in DIRECTION_FIELDS]
         if d.braking_speed.size:
             x0.append(guess.braking_limit_nm)
+    # imported here: scipy.stats and .optimize take ~1 s to import, and every `hil` command
+    # imports this module through the CLI
+    from scipy import optimize, stats
+
     solution = optimize.least_squares(model.residuals, np.array(x0), x_scale="jac")
     x, residuals = solution.x, solution.fun
     dof = max(residuals.size - x.size, 1)
