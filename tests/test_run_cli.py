@@ -142,6 +142,23 @@ def test_run_takes_the_wiring_as_walk_does(tmp_path: Path) -> None:
     assert "running: 100%" in result.stderr
 
 
+def test_robot_names_a_shipped_robots_wiring(tmp_path: Path) -> None:
+    """`--robot bolt` is `--wiring` with Bolt's wiring: its two buses, one a leg."""
+    log = tmp_path / "run.log"
+    args = ["run", "--robot", "bolt", "--duration", "0.2", "--can-log", str(log)]
+    result = CliRunner().invoke(cli, args)
+    assert result.exit_code == 0, result.output
+    assert {f.channel for f in can.LogReader(str(log))} == {"can0", "can1"}
+
+
+def test_robot_and_wiring_together_or_an_unknown_robot_are_refused() -> None:
+    wiring = str(configs.path("robots/rabbit/wiring.yaml"))
+    both = CliRunner().invoke(cli, ["walk", "--robot", "bolt", "--wiring", wiring])
+    assert both.exit_code == 2 and "--robot and --wiring both name a wiring" in both.output
+    unknown = CliRunner().invoke(cli, ["walk", "--robot", "atlas"])
+    assert unknown.exit_code == 2 and "'atlas' is not one of 'bolt', 'rabbit'" in unknown.output
+
+
 def test_the_windings_row_names_the_hottest_winding_and_its_derating() -> None:
     thermal = default_catalog()["RABBIT-HD50"].thermal
     assert thermal is not None

@@ -1,7 +1,7 @@
 """The options the commands share, so that each means one thing everywhere: which experiment,
 which bus, which mode, how long (`hil run`, `hil rig`, `hil controller`, applied on top of the
-experiment file); the walk's `--controller` and `--speed`; `--wiring FILE`; and `--json FILE`,
-a command's summary as one JSON document (`JsonSummary`)."""
+experiment file); the walk's `--controller` and `--speed`; `--wiring FILE` or `--robot NAME`;
+and `--json FILE`, a command's summary as one JSON document (`JsonSummary`)."""
 
 import functools
 import json
@@ -12,6 +12,7 @@ from typing import Any, TypeVar
 
 import click
 
+import configs
 from hil.bus.ports import BusConfig
 from hil.config.experiment import Experiment, load_experiment, with_walk_defaults
 from hil.files import write_json_atomically
@@ -150,15 +151,45 @@ def experiment_options(command: F) -> F:
     return wrapped  # type: ignore[no-any-return]
 
 
-def wiring_option(default: str) -> Callable[[F], F]:
-    """--wiring FILE, the same option in every command that loads a robot's wiring."""
-    return click.option(
-        "--wiring",
-        "wiring",
-        type=click.Path(exists=True, dir_okay=False, path_type=Path),
-        help=f"The robot's wiring file [default: {default}, robots/rabbit/wiring.yaml in the "
-        "installed configs package].",
+SHIPPED_ROBOTS = tuple(
+    sorted(
+        folder.name
+        for folder in configs.path("robots").iterdir()
+        if (folder / "wiring.yaml").exists()
     )
+)
+"""The robots in the configs package (`configs/robots/<name>/wiring.yaml`)."""
+
+
+def wiring_option(default: str) -> Callable[[F], F]:
+    """--wiring FILE or --robot NAME (a shipped robot's wiring), the same options in every
+    command that loads a robot's wiring; the command gets one `wiring` path (None: neither)."""
+
+    def decorate(command: F) -> F:
+        @functools.wraps(command)
+        def with_wiring(*args: Any, robot: str | None, **kwargs: Any) -> Any:
+            if robot is not None:
+                if kwargs["wiring"] is not None:
+                    raise click.UsageError("--robot and --wiring both name a wiring: give one")
+                kwargs["wiring"] = configs.path(f"robots/{robot}/wiring.yaml")
+            return command(*args, **kwargs)
+
+        wrapped: Any = click.option(
+            "--robot",
+            type=click.Choice(SHIPPED_ROBOTS),
+            help="A shipped robot: its wiring, robots/NAME/wiring.yaml in the installed configs "
+            "package (the same as --wiring with that file).",
+        )(with_wiring)
+        wrapped = click.option(
+            "--wiring",
+            "wiring",
+            type=click.Path(exists=True, dir_okay=False, path_type=Path),
+            help=f"The robot's wiring file [default: {default}, robots/rabbit/wiring.yaml in the "
+            "installed configs package].",
+        )(wrapped)
+        return wrapped  # type: ignore[no-any-return]
+
+    return decorate
 
 
 STDOUT = Path("-")
