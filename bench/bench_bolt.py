@@ -4,7 +4,7 @@ configs/sweeps/bolt_walk.yaml (both controllers, 60 s each: stepping in place, 0
 mid-step while stepping in place, from each side, as fractions of Bolt's weight. The same
 cells over the HIL path: `hil sweep run configs/sweeps/bolt_walk.yaml`.
 
-Run: .venv/bin/python -m bench.bench_bolt [--duration-s 60] [--push-s 8]
+Run: .venv/bin/python -m bench.bench_bolt [--duration-s 60] [--push-s 20]
      [--push-fractions 0.125,0.25,0.5,0.75]   (--duration-s 0: the push table alone)
 """
 
@@ -102,7 +102,7 @@ def push_table(duration_s: float, fractions: tuple[float, ...]) -> None:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--duration-s", type=float, default=60.0)
-    parser.add_argument("--push-s", type=float, default=8.0)
+    parser.add_argument("--push-s", type=float, default=20.0)
     parser.add_argument(
         "--push-fractions",
         type=lambda text: tuple(float(f) for f in text.split(",")),
