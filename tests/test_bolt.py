@@ -170,15 +170,24 @@ def test_bolt_walks_in_the_direct_loop(controller: str, speed_m_s: float) -> Non
     assert max(log.tracking_rms().values()) < 0.01
 
 
+def _retuned(
+    walk: WalkConfig,
+    gait: Mapping[str, object] | None = None,
+    lateral: Mapping[str, object] | None = None,
+) -> WalkConfig:
+    """`walk` with `gait` and `lateral` settings changed from Bolt's."""
+    assert walk.gait.lateral is not None
+    sideways = walk.gait.lateral.model_copy(update=dict(lateral or {}))
+    settings = walk.gait.model_copy(update={**(gait or {}), "lateral": sideways})
+    return walk.model_copy(update={"gait": settings})
+
+
 def _sideways(controller: str, speed_m_s: float, **lateral: object) -> WalkLog:
     """12 s of the lateral orbit at `speed_m_s`, `lateral` settings changed from Bolt's: the
     steering against the heading's rate turns the path forward for a second or two after the
     start, and the heading's largest turn comes 4-8 s in (docs/robots.md)."""
     walk = _walk(controller=controller, speed_m_s=0.0, lateral_speed_m_s=speed_m_s, duration_s=12.0)
-    assert walk.gait.lateral is not None
-    sideways = walk.gait.lateral.model_copy(update=lateral)
-    gait = walk.gait.model_copy(update={"lateral": sideways})
-    return run_direct(WIRING.description, WIRING, walk.model_copy(update={"gait": gait}))
+    return run_direct(WIRING.description, WIRING, _retuned(walk, lateral=lateral))
 
 
 @pytest.mark.parametrize("controller", ["tsc", "clf"])
@@ -210,16 +219,11 @@ def _push(
     """Stepping in place for 20 s, a push of 0.1 s at mid-step after 3 s: judged 17 s after it
     (in 8 s the CLF-QP could still be walking after 8 N from behind that felled it at 9.5 s);
     `gait`, `lateral`: settings changed from Bolt's."""
-    walk = _walk(controller=controller, speed_m_s=0.0, duration_s=20.0)
-    assert walk.gait.lateral is not None
-    sideways = walk.gait.lateral.model_copy(update=dict(lateral or {}))
-    settings = walk.gait.model_copy(update={**(gait or {}), "lateral": sideways})
     push = Push(
         time_s=3.0, phase=0.5, force_n=force_n, lateral_force_n=lateral_force_n, duration_s=0.1
     )
-    return run_direct(
-        WIRING.description, WIRING, walk.model_copy(update={"gait": settings, "pushes": [push]})
-    )
+    walk = _walk(controller=controller, speed_m_s=0.0, duration_s=20.0, pushes=[push])
+    return run_direct(WIRING.description, WIRING, _retuned(walk, gait, lateral))
 
 
 @pytest.mark.parametrize("controller", ["tsc", "clf"])
