@@ -1,13 +1,13 @@
 """The HIL path's benchmark: lock-step throughput over each transport side by side (both
-controllers, telemetry on and off), real time over udp_multicast under each scheduling
-(SCHED_FIFO, CPU pinning, mlockall; root or CAP_SYS_NICE), then 30 s of real time over
-udp_multicast (two spawned processes) with its deadline misses, tick jitter, command → torque
-latency and the controller tick's time breakdown.
+controllers, telemetry on and off); then, over each of udp_multicast and shm (two spawned
+processes), real time under each scheduling (SCHED_FIFO, CPU pinning, mlockall; root or
+CAP_SYS_NICE) and 30 s runs of real time with their deadline misses, tick jitter, command →
+torque latency and the controller tick's time breakdown.
 
 The machine's own floor comes first: two processes pacing an empty 1 kHz loop, side by side.
 
 Run: ./dev.sh bench   (or .venv/bin/python -m bench.bench_hil [--realtime-s 30]
-[--scheduling-s 60] [--lockstep-s 10])
+[--scheduling-s 60] [--lockstep-s 10] [--transports udp_multicast,shm])
 """
 
 import argparse
@@ -78,6 +78,10 @@ def lockstep_table(duration_s: float) -> None:
         ("clf", "virtual", "virtual", None, False),
         ("tsc", "virtual, timed", "virtual", 1_000_000, True),
         ("tsc", "udp_multicast", "udp_multicast", None, True),
+        ("tsc", "shm", "shm", None, True),
+        ("tsc", "shm", "shm", None, False),
+        ("clf", "shm", "shm", None, True),
+        ("clf", "shm", "shm", None, False),
     ):
         result = _run(
             kind,
@@ -104,11 +108,11 @@ SCHEDULINGS: tuple[tuple[str, dict[str, Any]], ...] = (
 )
 
 
-def scheduling_table(duration_s: float) -> None:
-    """Real time over udp_multicast (each node its own process), held on the gantry so that
-    every row lasts its whole duration, under each scheduling in turn."""
+def scheduling_table(kind: str, duration_s: float) -> None:
+    """Real time over `kind` (each node its own process), held on the gantry so that every
+    row lasts its whole duration, under each scheduling in turn."""
     print(
-        f"\nScheduling, real time over udp_multicast, 1 kHz, {duration_s:g} s held on the "
+        f"\nScheduling, real time over {kind}, 1 kHz, {duration_s:g} s held on the "
         "gantry (the controller: I/O, estimation, standby PD)"
     )
     print(
@@ -116,7 +120,7 @@ def scheduling_table(duration_s: float) -> None:
         f"{'rig late p50':>13}{'p99':>7}{'cmd→τ p50':>10}{'p99':>7}  in effect (controller)"
     )
     for label, scheduling in SCHEDULINGS:
-        result = _run("udp_multicast", "realtime", duration_s, held=True, scheduling=scheduling)
+        result = _run(kind, "realtime", duration_s, held=True, scheduling=scheduling)
         controller, rig = result.controller, result.rig
         if controller is None or rig is None:
             print(f"{label:<24} {outcome(result)}")
@@ -134,16 +138,16 @@ def scheduling_table(duration_s: float) -> None:
         )
 
 
-def realtime_table(duration_s: float, dt_s: float, held: bool = False) -> None:
+def realtime_table(kind: str, duration_s: float, dt_s: float, held: bool = False) -> None:
     """`held`: the robot stays on the gantry under the standby PD (every tick's I/O and
     estimation, no QP), so that the run lasts its whole duration whatever the misses do."""
-    result = _run("udp_multicast", "realtime", duration_s, dt_s, held)
+    result = _run(kind, "realtime", duration_s, dt_s, held)
     controller, rig = result.controller, result.rig
     assert controller is not None and rig is not None
     stats = controller.stats
     ticks = max(controller.ticks, 1)
     print(
-        f"\nReal time over udp_multicast, TSC-QP at {1 / dt_s:.0f} Hz, {duration_s:g} s"
+        f"\nReal time over {kind}, TSC-QP at {1 / dt_s:.0f} Hz, {duration_s:g} s"
         f"{', held on the gantry (standby)' if held else ', walking'}: {outcome(result)}"
     )
     print(
@@ -214,14 +218,18 @@ def main() -> None:
     parser.add_argument("--lockstep-s", type=float, default=10.0)
     parser.add_argument("--realtime-s", type=float, default=30.0)
     parser.add_argument("--scheduling-s", type=float, default=60.0)
+    parser.add_argument(
+        "--transports", default="udp_multicast,shm", help="the real-time tables' buses"
+    )
     args = parser.parse_args()
     print(machine_line() + f", {time.strftime('%Y-%m-%d %H:%M')}")
     machine_floor(args.realtime_s)
     lockstep_table(args.lockstep_s)
-    scheduling_table(args.scheduling_s)
-    realtime_table(args.realtime_s, 0.001, held=True)
-    for dt_s in (0.001, 0.002):
-        realtime_table(args.realtime_s, dt_s)
+    for kind in args.transports.split(","):
+        scheduling_table(kind, args.scheduling_s)
+        realtime_table(kind, args.realtime_s, 0.001, held=True)
+        for dt_s in (0.001, 0.002):
+            realtime_table(kind, args.realtime_s, dt_s)
 
 
 if __name__ == "__main__":

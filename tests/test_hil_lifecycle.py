@@ -14,6 +14,7 @@ import pytest
 
 from controller.walk_run import WalkConfig
 from hil.bus.ports import open_ports
+from hil.bus.shm import segment_path
 from hil.cli.summary import summary_rows
 from hil.config.experiment import Experiment
 from hil.errors import PeerLost
@@ -97,14 +98,21 @@ def test_the_summary_says_when_the_drivers_zeroed_after_the_controller_died() ->
     assert "drivers zeroed" not in rows(_rig_report(4.2, None), died)  # still driving
 
 
-def test_killing_the_controller_mid_walk_lockstep() -> None:
+@pytest.mark.parametrize("kind", ["udp_multicast", "shm"])
+def test_killing_the_controller_mid_walk_lockstep(kind: str) -> None:
+    """Over shm the killed node's slot stays in the channel's file; the file goes all the
+    same, with the rig (the last live node) or the launcher's cleanup."""
     walk = WalkConfig(duration_s=10.0)
-    experiment = Experiment(bus={"kind": "udp_multicast"}, walk=walk, peer_timeout_s=0.5)
-    result = _kill_controller_after(HilSession(experiment), ticks=2000)
+    experiment = Experiment(bus={"kind": kind}, walk=walk, peer_timeout_s=0.5)
+    session = HilSession(experiment)
+    result = _kill_controller_after(session, ticks=2000)
     _assert_drivers_zeroed(result)
     assert result.rig is not None and result.rig.error is not None
     assert "controller is gone" in result.rig.error.message
     assert not result.ok
+    assert not [
+        c for c in session.bus.channels.values() if kind == "shm" and segment_path(c).exists()
+    ]
 
 
 def test_killing_the_controller_real_time() -> None:

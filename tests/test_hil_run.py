@@ -1,5 +1,6 @@
 """End to end: the walker walks 10 s at 0.5 m/s through the HIL path (lock-step), over the
-virtual bus (one process) and over udp_multicast (two spawned processes), with each controller;
+virtual bus (one process), over udp_multicast and over shared memory (two spawned processes each),
+with each controller;
 the frame logs are bit-identical across transports and decode to commands inside the envelope;
 the HIL run is compared with the direct loop."""
 
@@ -17,6 +18,7 @@ from hil.runtime.launch import HilSession
 from hil.runtime.result import HilResult
 
 SPEED_M_S = 0.5
+KINDS = ("virtual", "udp_multicast", "shm")
 
 
 def _experiment(kind: str, controller: str) -> Experiment:
@@ -32,7 +34,7 @@ def runs(
     controller = request.param
     out = tmp_path_factory.mktemp(controller)
     results: dict[str, object] = {}
-    for kind in ("virtual", "udp_multicast"):
+    for kind in KINDS:
         log = out / f"{kind}.log"
         results[kind] = HilSession(_experiment(kind, controller), can_log=str(log)).run()
         results[f"{kind}_log"] = log
@@ -43,7 +45,7 @@ def runs(
     return results
 
 
-@pytest.mark.parametrize("kind", ["virtual", "udp_multicast"])
+@pytest.mark.parametrize("kind", KINDS)
 def test_walks_through_the_hil_path(runs: dict[str, object], kind: str) -> None:
     result = runs[kind]
     assert isinstance(result, HilResult)
@@ -77,11 +79,12 @@ def test_hil_run_is_close_to_the_direct_loop(runs: dict[str, object]) -> None:
 
 
 def test_frame_logs_are_bit_identical_across_transports(runs: dict[str, object]) -> None:
-    virtual, udp = runs["virtual_log"], runs["udp_multicast_log"]
-    assert isinstance(virtual, Path) and isinstance(udp, Path)
-    text = virtual.read_bytes()
+    logs = {kind: runs[f"{kind}_log"] for kind in KINDS}
+    assert all(isinstance(log, Path) for log in logs.values())
+    text = logs["virtual"].read_bytes()  # type: ignore[union-attr]
     assert len(text.splitlines()) > 100_000
-    assert text == udp.read_bytes()
+    for kind in KINDS[1:]:
+        assert logs[kind].read_bytes() == text, kind  # type: ignore[union-attr]
 
 
 def test_logged_commands_stay_inside_the_envelope_at_the_speeds_they_meet(

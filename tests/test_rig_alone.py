@@ -171,6 +171,7 @@ def test_the_controller_alone_loads_no_simulator() -> None:
         (["controller", "--rig-file", "missing.json", "--startup-timeout", "0.2"],
          "no rig ready file missing.json within 0.2 s"),
         (["controller", "--bus", "udp_multicast"], "needs the rig's port"),
+        (["controller", "--bus", "shm", "--channel", "can0=x"], "(can1 not given)"),
     ],
 )  # fmt: skip
 def test_bad_options_of_the_nodes_alone_are_one_line_errors(

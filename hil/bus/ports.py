@@ -5,6 +5,8 @@ one of python-can's interfaces, chosen by config, never imported by the nodes di
                    `LeanVirtualBus`, its cheaper copy per receiver
     udp_multicast  one IPv4 multicast group per logical bus: separate processes, no root
     socketcan      a Linux CAN interface (vcan0, or a real can0): separate processes
+    shm            shared memory between the processes of one host (`hil.bus.shm`): separate
+                   processes, no root, ~1 µs a frame; lock-step's fastest
 
 python-can's udp_multicast bus hands a node its own frames back (multicast loopback, which it
 needs so that two processes on one host hear each other). A real CAN controller does not, so
@@ -21,6 +23,7 @@ from typing import Any, Literal
 import can
 from pydantic import BaseModel, Field
 
+from hil.bus.shm import SharedMemoryBus
 from hil.bus.timing.clock import Clock
 from hil.bus.timing.faults import Faults
 from hil.bus.timing.medium import to_message
@@ -31,7 +34,7 @@ from hil.ports import free_udp_port
 from motor_models.config_io import STRICT
 from motor_models.frames import CanFrame
 
-BusKind = Literal["virtual", "udp_multicast", "socketcan"]
+BusKind = Literal["virtual", "udp_multicast", "socketcan", "shm"]
 UDP_GROUP_PREFIX = "239.74.163."
 """Administratively scoped IPv4 multicast (python-can's default group is 239.74.163.2)."""
 UDP_FIRST_GROUP = 2
@@ -61,8 +64,8 @@ class BusConfig(BaseModel):
 
     kind: BusKind = "virtual"
     channels: dict[str, str] = Field(default_factory=dict)
-    """Logical bus → interface channel. Defaults: virtual `<run>-<bus>`; udp_multicast one group
-    239.74.163.(2+i) per bus; socketcan the logical name itself (`can0`)."""
+    """Logical bus → interface channel. Defaults: virtual and shm `<run>-<bus>`; udp_multicast
+    one group 239.74.163.(2+i) per bus; socketcan the logical name itself (`can0`)."""
     udp_port: int | None = Field(None, ge=1024, le=65000)
     """udp_multicast: the first bus's port, the i-th bus uses udp_port + i (a socket bound to a
     port hears every group joined on it by any socket of the host, so buses on one port would
@@ -85,6 +88,7 @@ class BusConfig(BaseModel):
                 "virtual": f"{run_id}-{bus}",
                 "udp_multicast": f"{UDP_GROUP_PREFIX}{UDP_FIRST_GROUP + i}",
                 "socketcan": bus,
+                "shm": f"{run_id}-{bus}",
             }[self.kind]
             channels[bus] = self.channels.get(bus, default)
         port = self.udp_port
@@ -254,6 +258,8 @@ def _open(config: BusConfig, name: str, channel: str, node: str, index: int) -> 
     try:
         if config.kind == "virtual":
             bus: can.BusABC = LeanVirtualBus(channel=channel)
+        elif config.kind == "shm":
+            bus = SharedMemoryBus(channel=channel)
         else:
             options = transport_options(config, index)
             bus = can.Bus(interface=config.kind, channel=channel, **options)

@@ -1,5 +1,6 @@
 """Waiting on several buses at once: `select` on the sockets of udp_multicast and socketcan
-buses; python-can's virtual bus has no file descriptor, so its ports are polled in turn."""
+buses; python-can's virtual bus has no file descriptor, so its ports are polled in turn; shared
+memory buses are all looked at in each pass of one spinning wait (`hil.bus.shm.PollWait`)."""
 
 import select
 import time
@@ -7,6 +8,7 @@ import time
 import can
 
 from hil.bus.ports import BusPort
+from hil.bus.shm import PollWait, SharedMemoryBus
 
 VIRTUAL_POLL_S = 0.0002
 """How long one virtual port is waited on before the next is looked at."""
@@ -15,6 +17,7 @@ VIRTUAL_POLL_S = 0.0002
 class Receiver:
     def __init__(self, ports: dict[str, BusPort]) -> None:
         self.ports = ports
+        self._shared = all(isinstance(port.bus, SharedMemoryBus) for port in ports.values())
         self._fds: list[int] | None = []
         for port in ports.values():
             try:
@@ -43,6 +46,12 @@ class Receiver:
         if self._fds is not None:
             select.select(self._fds, [], [], timeout_s)
             return self.drain()
+        if self._shared:
+            wait = PollWait(timeout_s)
+            while wait.pause():
+                if frames := self.drain():
+                    return frames
+            return []
         deadline = time.perf_counter() + timeout_s
         while True:
             for name, port in self.ports.items():

@@ -120,11 +120,17 @@ def controller(
         experiment = _with_rig(experiment, document, rig_file, options.mode is not None)
     if experiment.bus.kind == "virtual":
         raise ConfigError(
-            "the virtual bus exists inside one process: give --rig-file, or --bus udp_multicast "
-            "or socketcan with the rig's channels and port"
+            "the virtual bus exists inside one process: give --rig-file, or --bus udp_multicast, "
+            "shm or socketcan with the rig's channels and port"
         )
     if experiment.bus.kind == "udp_multicast" and experiment.bus.udp_port is None:
         raise ConfigError("udp_multicast alone needs the rig's port: --udp-port or --rig-file")
+    unnamed = set(experiment.load_wiring().buses) - set(experiment.bus.channels)
+    if experiment.bus.kind == "shm" and unnamed:
+        raise ConfigError(
+            f"shm alone needs the rig's channels ({', '.join(sorted(unnamed))} not given): "
+            "--channel BUS=CHANNEL or --rig-file"
+        )
     if experiment.telemetry.enabled:
         experiment = experiment.model_copy(update={"telemetry": experiment.telemetry.resolved()})
     wiring = experiment.load_wiring()

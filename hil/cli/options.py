@@ -8,12 +8,12 @@ import json
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, fields
 from pathlib import Path
-from typing import Any, TypeVar
+from typing import Any, TypeVar, get_args
 
 import click
 
 import configs
-from hil.bus.ports import BusConfig
+from hil.bus.ports import BusConfig, BusKind
 from hil.config.experiment import Experiment, load_experiment, with_walk_defaults
 from hil.files import write_json_atomically
 from motor_models.config_io import check_writable, validate
@@ -98,9 +98,9 @@ def experiment_options(command: F) -> F:
         wiring_option("the experiment's wiring, else rabbit's"),
         click.option(
             "--bus",
-            type=click.Choice(["virtual", "udp_multicast", "socketcan"]),
+            type=click.Choice(list(get_args(BusKind))),
             help="CAN transport [default: the experiment's, else virtual: in one process, no "
-            "root].",
+            "root; shm: two processes in shared memory, lock-step's fastest].",
         ),
         click.option(
             "--channel",

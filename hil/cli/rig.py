@@ -84,8 +84,9 @@ def rig(
     the drivers' timeouts act, and ends. In real time the plant steps at 1 kHz on the wall
     clock from the moment every gating driver is in motor mode, each frame answered at once,
     and the run ends once no driver is in motor mode. Needs a bus other processes reach:
-    udp_multicast (no root) or socketcan (e.g. vcan0). Exits 0 when the duration ended or the
-    controller left motor mode (and, in lock-step, went quiet), 1 otherwise, 130 on Ctrl-C."""
+    udp_multicast (no root), shm (shared memory, this host) or socketcan (e.g. vcan0). Exits
+    0 when the duration ended or the controller left motor mode (and, in lock-step, went
+    quiet), 1 otherwise, 130 on Ctrl-C."""
     # the rig (and MuJoCo) imported here only: every spawned node re-imports the CLI
     from hil.rig.ground_truth import end_reason, ground_truth
     from hil.rig.ready import ready_description
@@ -94,8 +95,8 @@ def rig(
     experiment = options.load("hil rig options", {"hold_s": hold_s}, rig_options)
     if experiment.bus.kind == "virtual":
         raise ConfigError(
-            "the virtual bus exists inside one process: serve the rig on --bus udp_multicast or "
-            "--bus socketcan (from Python, hil.testing.serve_rig serves it on the virtual bus)"
+            "the virtual bus exists inside one process: serve the rig on --bus udp_multicast, shm "
+            "or socketcan (from Python, hil.testing.serve_rig serves it on the virtual bus)"
         )
     if experiment.simulated_bus:
         raise ConfigError("a timed bus in lock-step runs on simulated time in one process")

@@ -1,6 +1,6 @@
 """`hil run`: the rig and the controller node launched together, watched and stopped.
 
-Where they run depends on the bus: over udp_multicast or socketcan each is its own process
+Where they run depends on the bus: over udp_multicast, socketcan or shm each is its own process
 (spawned, not forked: a fresh interpreter, no inherited MuJoCo or solver state, and it dies
 with its launcher, `hil.runtime.lifetime`); over python-can's virtual bus, which exists inside
 one process, they share it: lock-step ticks interleaved in one thread, real time as two
@@ -25,6 +25,7 @@ from pathlib import Path
 from typing import Any
 
 from hil.bus.ports import BusConfig, open_ports
+from hil.bus.shm import remove_abandoned, remove_if_unused
 from hil.bus.timing.clock import SimClock
 from hil.config.experiment import Experiment
 from hil.errors import ConfigError, HilError, PeerLost
@@ -215,10 +216,13 @@ class HilSession:
 
     # --- as processes ------------------------------------------------------------------------
     def start(self) -> None:
-        """Spawn the two node processes (udp_multicast, socketcan); on a failed start, none is
+        """Spawn the two node processes (udp_multicast, socketcan, shm); on a failed start, none is
         left running."""
         if self.bus.kind == "virtual":
             raise HilError("the virtual bus runs in one process: call run(), not start()")
+        if self.bus.kind == "shm":
+            for channel in remove_abandoned():
+                logger.info("removed shm channel %s, which no live process held", channel)
         context = mp.get_context("spawn")
         self._results = context.Queue()
         # lock-free shared memory, so that a killed node cannot leave a lock held (SharedFlag)
@@ -315,6 +319,9 @@ class HilSession:
                 process.kill()
                 process.join()
             logger.info("the %s node ended, exit code %s", role, process.exitcode)
+        if self.bus.kind == "shm":  # a killed node could not remove its channel's file
+            for channel in self.bus.channels.values():
+                remove_if_unused(channel)
 
     def run(self) -> HilResult:
         """The whole run; with `record`, a recorder process is up before the first tick (the
