@@ -66,10 +66,13 @@ def _run(
 
 
 def lockstep_table(duration_s: float) -> None:
-    print(f"\nLock-step, {duration_s:g} s at 0.5 m/s: wall time per simulated second")
+    print(
+        f"\nLock-step, {duration_s:g} s at 0.5 m/s: wall s the whole run (start-up included), "
+        "ticks s from the first tick to the last, RTF simulated s per ticks s"
+    )
     print(
         f"{'ctrl':<5}{'bus':<15}{'telemetry':>10}{'result':>10}{'distance m':>12}"
-        f"{'wall s':>8}{'RTF':>6}{'frames':>9}"
+        f"{'wall s':>8}{'ticks s':>8}{'RTF':>6}{'frames':>9}"
     )
     for controller, label, kind, bitrate, telemetry in (
         ("tsc", "virtual", "virtual", None, True),
@@ -93,10 +96,11 @@ def lockstep_table(duration_s: float) -> None:
         )
         assert result.controller is not None
         frames = sum(p["sent"] + p["received"] for p in result.controller.ports.values())
+        ticking_s = result.controller.stats.ticking_s
         print(
             f"{controller:<5}{label:<15}{'on' if telemetry else 'off':>10}"
             f"{outcome(result)[:10]:>10}{distance_m(result):>12.2f}"
-            f"{result.wall_s:>8.1f}{duration_s / result.wall_s:>6.2f}{frames:>9}"
+            f"{result.wall_s:>8.1f}{ticking_s:>8.2f}{duration_s / ticking_s:>6.2f}{frames:>9}"
         )
 
 

@@ -24,6 +24,7 @@ on the next look, so a receiver never takes a half-written frame.
 
 Waits poll: they spin (yielding the core to this process's other threads) for `SPIN_S`, then
 sleep in steps of `NAP_S`: a lock-step tick's wait is a few hundred µs, a start-up wait seconds.
+A real-time thread never spins (`PollWait`).
 """
 
 import fcntl
@@ -105,22 +106,31 @@ def _owners(segment: mmap.mmap) -> list[int]:
     return [pid for pid in pids if pid and _alive(pid)]
 
 
+REALTIME_POLICIES = (os.SCHED_FIFO, os.SCHED_RR)
+
+
 class PollWait:
-    """Spin, then nap, until a deadline (None: no deadline)."""
+    """Spin, then nap, until a deadline (None: no deadline). A real-time thread (SCHED_FIFO,
+    SCHED_RR) only naps: real-time threads that keep a CPU busy past the kernel's share
+    (`sched_rt_runtime_us`, 95%) are all stopped for the rest of each second, and spinning
+    ones did: 42 ms stalls and 13% missed deadlines (measured, `docs/performance.md`)."""
 
     def __init__(self, timeout_s: float | None) -> None:
         self.started = time.perf_counter()
         self.deadline = None if timeout_s is None else self.started + timeout_s
+        self.spin_s = 0.0 if os.sched_getscheduler(0) in REALTIME_POLICIES else SPIN_S
 
     def pause(self) -> bool:
         """Wait a little; False once the deadline has passed."""
         now = time.perf_counter()
         if self.deadline is not None and now >= self.deadline:
             return False
-        if now - self.started < SPIN_S:
+        if now - self.started < self.spin_s:
             os.sched_yield()
-        else:
+        elif self.deadline is None:
             time.sleep(NAP_S)
+        else:
+            time.sleep(min(NAP_S, self.deadline - now))
         return True
 
 

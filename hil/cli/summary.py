@@ -312,7 +312,6 @@ def tail_rows(result: HilResult) -> list[tuple[str, str]]:
     for role, report in (("controller", result.controller), ("rig", result.rig)):
         if report is not None and report.stats.telemetry_s:
             rows.append((f"telemetry ({role})", _percentiles_us(report.stats.telemetry_s)))
-    walk = result.experiment.walk
     shared = result.bus.kind == "virtual" and result.rig is not None
     for role, report in (("controller", result.controller), ("rig", result.rig)):
         if report is not None and math.isfinite(report.stats.rss_start_mb):
@@ -320,8 +319,21 @@ def tail_rows(result: HilResult) -> list[tuple[str, str]]:
             rows.append(
                 (f"memory ({role})", text + (" (one process: both nodes)" if shared else ""))
             )
-    rows.append(("wall time", f"{result.wall_s:.1f} s for {walk.duration_s:g} s simulated"))
+    rows.append(("wall time", wall_text(result)))
     return rows
+
+
+def wall_text(result: HilResult) -> str:
+    """The whole run's wall time and, lock-step, its ticks' own real-time factor."""
+    text = f"{result.wall_s:.1f} s for {result.experiment.walk.duration_s:g} s simulated"
+    controller = result.controller
+    if result.experiment.mode != "lockstep" or controller is None:
+        return text
+    ticking_s = controller.stats.ticking_s
+    if not math.isfinite(ticking_s) or ticking_s <= 0.0:
+        return text
+    simulated_s = controller.ticks * result.experiment.walk.dt_s
+    return f"{text}; ticks {ticking_s:.1f} s, {simulated_s / ticking_s:.2f}x real time"
 
 
 def _bus_rows(result: HilResult) -> list[tuple[str, str]]:

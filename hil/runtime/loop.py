@@ -164,12 +164,14 @@ def run_loops(loops: list[NodeLoop], clock: "Clock", n_ticks: int) -> None:
     """Run the nodes of this thread through the lifecycle; a node's error is kept in its loop
     (`loop.error`), and sets the shared stop flag so that its peer ends too."""
     current = loops[0]
+    ticking_since: float | None = None
     try:
         for current in loops:
             current.send(current.node.begin(), 0.0)
         for current in loops:
             if not clock.standby(current):
                 return
+        ticking_since = time.perf_counter()
         for _ in range(clock.ticks_for(loops, n_ticks)):
             for current in loops:
                 if not clock.tick(current):
@@ -181,6 +183,9 @@ def run_loops(loops: list[NodeLoop], clock: "Clock", n_ticks: int) -> None:
         current.error = NodeError.of(exc)
         current.stop.set()
     finally:
+        if ticking_since is not None:
+            for loop in loops:
+                loop.stats.ticking_s = time.perf_counter() - ticking_since
         stopping = [loop for loop in loops if not _lost_peer(loop)]
         try:
             clock.close(stopping)

@@ -125,6 +125,9 @@ class LoopStats:
     """... and after the last tick."""
     rss_minutes: float = math.nan
     """Wall time between the two measurements, minutes."""
+    ticking_s: float = math.nan
+    """Wall time from the first tick's start to the last tick's end (start-up and standby
+    left out): the run's own speed, e.g. lock-step's real-time factor."""
     scheduling: str = ""
     """Real time: the loop thread's scheduling as the kernel reported it when the loop began
     (`hil.runtime.scheduling.in_effect`)."""
