@@ -1,13 +1,15 @@
 """The HIL path's benchmark: lock-step throughput over each transport side by side (both
 controllers, telemetry on and off); then, over each of udp_multicast and shm (two spawned
 processes), real time under each scheduling (SCHED_FIFO, CPU pinning, mlockall; root or
-CAP_SYS_NICE) and 30 s runs of real time with their deadline misses, tick jitter, command →
-torque latency and the controller tick's time breakdown.
+CAP_SYS_NICE), held on the gantry and walking, and 30 s runs of real time with their deadline
+misses, tick jitter, command → torque latency and the controller tick's time breakdown. The
+tables that compare run their rows in turns, `--rounds` times: this VM's speed drifts by tens
+of percent within minutes, and a row's spread over the rounds shows by how much.
 
 The machine's own floor comes first: two processes pacing an empty 1 kHz loop, side by side.
 
 Run: ./dev.sh bench   (or .venv/bin/python -m bench.bench_hil [--realtime-s 30]
-[--scheduling-s 60] [--lockstep-s 10] [--transports udp_multicast,shm])
+[--scheduling-s 30] [--lockstep-s 10] [--rounds 2] [--transports udp_multicast,shm])
 """
 
 import argparse
@@ -65,42 +67,60 @@ def _run(
     return HilSession(experiment).run()
 
 
-def lockstep_table(duration_s: float) -> None:
+LOCKSTEP_ROWS = (  # (controller, label, bus, bitrate, telemetry); each virtual row beside its shm
+    ("tsc", "virtual", "virtual", None, True),
+    ("tsc", "shm", "shm", None, True),
+    ("tsc", "virtual", "virtual", None, False),
+    ("tsc", "shm", "shm", None, False),
+    ("clf", "virtual", "virtual", None, True),
+    ("clf", "shm", "shm", None, True),
+    ("clf", "virtual", "virtual", None, False),
+    ("clf", "shm", "shm", None, False),
+    ("tsc", "virtual, timed", "virtual", 1_000_000, True),
+    ("tsc", "udp_multicast", "udp_multicast", None, True),
+)
+
+
+def lockstep_table(duration_s: float, rounds: int) -> None:
+    """Every row once per round, rounds one after the other; then per row the median real-time
+    factor, and shm's over the virtual bus's, round by round (the two ran one after the other)."""
     print(
         f"\nLock-step, {duration_s:g} s at 0.5 m/s: wall s the whole run (start-up included), "
         "ticks s from the first tick to the last, RTF simulated s per ticks s"
     )
     print(
-        f"{'ctrl':<5}{'bus':<15}{'telemetry':>10}{'result':>10}{'distance m':>12}"
+        f"{'round':<6}{'ctrl':<5}{'bus':<15}{'telemetry':>10}{'result':>10}{'distance m':>12}"
         f"{'wall s':>8}{'ticks s':>8}{'RTF':>6}{'frames':>9}"
     )
-    for controller, label, kind, bitrate, telemetry in (
-        ("tsc", "virtual", "virtual", None, True),
-        ("tsc", "virtual", "virtual", None, False),
-        ("clf", "virtual", "virtual", None, True),
-        ("clf", "virtual", "virtual", None, False),
-        ("tsc", "virtual, timed", "virtual", 1_000_000, True),
-        ("tsc", "udp_multicast", "udp_multicast", None, True),
-        ("tsc", "shm", "shm", None, True),
-        ("tsc", "shm", "shm", None, False),
-        ("clf", "shm", "shm", None, True),
-        ("clf", "shm", "shm", None, False),
-    ):
-        result = _run(
-            kind,
-            "lockstep",
-            duration_s,
-            bitrate=bitrate,
-            controller=controller,
-            telemetry=telemetry,
-        )
-        assert result.controller is not None
-        frames = sum(p["sent"] + p["received"] for p in result.controller.ports.values())
-        ticking_s = result.controller.stats.ticking_s
+    factors: dict[tuple[str, str, bool], list[float]] = {}
+    for round_ in range(1, rounds + 1):
+        for controller, label, kind, bitrate, telemetry in LOCKSTEP_ROWS:
+            result = _run(
+                kind,
+                "lockstep",
+                duration_s,
+                bitrate=bitrate,
+                controller=controller,
+                telemetry=telemetry,
+            )
+            assert result.controller is not None
+            frames = sum(p["sent"] + p["received"] for p in result.controller.ports.values())
+            ticking_s = result.controller.stats.ticking_s
+            factors.setdefault((controller, label, telemetry), []).append(duration_s / ticking_s)
+            print(
+                f"{round_:<6}{controller:<5}{label:<15}{'on' if telemetry else 'off':>10}"
+                f"{outcome(result)[:10]:>10}{distance_m(result):>12.2f}"
+                f"{result.wall_s:>8.1f}{ticking_s:>8.2f}{duration_s / ticking_s:>6.2f}{frames:>9}"
+            )
+    print(f"\n{'ctrl':<5}{'bus':<15}{'telemetry':>10}{'RTF median':>11}  shm / virtual, per round")
+    for (controller, label, telemetry), values in factors.items():
+        ratios = ""
+        if label == "shm":
+            virtual = factors[(controller, "virtual", telemetry)]
+            ratios = "  " + " ".join(f"{a / b:.2f}" for a, b in zip(values, virtual, strict=True))
         print(
             f"{controller:<5}{label:<15}{'on' if telemetry else 'off':>10}"
-            f"{outcome(result)[:10]:>10}{distance_m(result):>12.2f}"
-            f"{result.wall_s:>8.1f}{ticking_s:>8.2f}{duration_s / ticking_s:>6.2f}{frames:>9}"
+            f"{float(np.median(values)):>11.2f}{ratios}"
         )
 
 
@@ -112,34 +132,35 @@ SCHEDULINGS: tuple[tuple[str, dict[str, Any]], ...] = (
 )
 
 
-def scheduling_table(kind: str, duration_s: float) -> None:
-    """Real time over `kind` (each node its own process), held on the gantry so that every
-    row lasts its whole duration, under each scheduling in turn."""
+def scheduling_table(kind: str, duration_s: float, rounds: int, held: bool) -> None:
+    """Real time over `kind` (each node its own process) under each scheduling in turn, the
+    turns repeated `rounds` times; `held`: on the gantry, so that every row lasts its whole
+    duration (the controller: I/O, estimation, standby PD), else walking."""
+    what = "held on the gantry" if held else "walking"
+    print(f"\nScheduling, real time over {kind}, TSC-QP at 1 kHz, {duration_s:g} s {what}")
     print(
-        f"\nScheduling, real time over {kind}, 1 kHz, {duration_s:g} s held on the "
-        "gantry (the controller: I/O, estimation, standby PD)"
-    )
-    print(
-        f"{'scheduling':<24}{'misses %':>9}{'skipped':>8}{'late p50':>9}{'p99':>7}"
+        f"{'round':<6}{'scheduling':<24}{'misses %':>9}{'skipped':>8}{'late p50':>9}{'p99':>7}"
         f"{'rig late p50':>13}{'p99':>7}{'cmd→τ p50':>10}{'p99':>7}  in effect (controller)"
     )
-    for label, scheduling in SCHEDULINGS:
-        result = _run(kind, "realtime", duration_s, held=True, scheduling=scheduling)
-        controller, rig = result.controller, result.rig
-        if controller is None or rig is None:
-            print(f"{label:<24} {outcome(result)}")
-            continue
-        stats = controller.stats
-        misses = 100 * stats.deadline_misses / max(controller.ticks, 1)
-        cells = [summary_us(h)[:2] for h in (stats.lateness_s, rig.stats.lateness_s, rig.latency_s)]
-        print(
-            f"{label:<24}{misses:>9.2f}{stats.skipped_ticks:>8}"
-            + "".join(
-                f"{p50:>{width}.0f}{p99:>7.0f}"
-                for (p50, p99), width in zip(cells, (9, 13, 10), strict=True)
+    for round_ in range(1, rounds + 1):
+        for label, scheduling in SCHEDULINGS:
+            result = _run(kind, "realtime", duration_s, held=held, scheduling=scheduling)
+            controller, rig = result.controller, result.rig
+            if controller is None or rig is None:
+                print(f"{round_:<6}{label:<24} {outcome(result)}")
+                continue
+            stats = controller.stats
+            misses = 100 * stats.deadline_misses / max(controller.ticks, 1)
+            latencies = (stats.lateness_s, rig.stats.lateness_s, rig.latency_s)
+            cells = [summary_us(h)[:2] for h in latencies]
+            print(
+                f"{round_:<6}{label:<24}{misses:>9.2f}{stats.skipped_ticks:>8}"
+                + "".join(
+                    f"{p50:>{width}.0f}{p99:>7.0f}"
+                    for (p50, p99), width in zip(cells, (9, 13, 10), strict=True)
+                )
+                + f"  {stats.scheduling}{'' if held else ', ' + outcome(result)[:20]}"
             )
-            + f"  {stats.scheduling}"
-        )
 
 
 def realtime_table(kind: str, duration_s: float, dt_s: float, held: bool = False) -> None:
@@ -220,17 +241,21 @@ def machine_floor(duration_s: float) -> None:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--lockstep-s", type=float, default=10.0)
+    parser.add_argument(
+        "--rounds", type=int, default=2, help="of the lock-step and scheduling tables"
+    )
     parser.add_argument("--realtime-s", type=float, default=30.0)
-    parser.add_argument("--scheduling-s", type=float, default=60.0)
+    parser.add_argument("--scheduling-s", type=float, default=30.0)
     parser.add_argument(
         "--transports", default="udp_multicast,shm", help="the real-time tables' buses"
     )
     args = parser.parse_args()
     print(machine_line() + f", {time.strftime('%Y-%m-%d %H:%M')}")
     machine_floor(args.realtime_s)
-    lockstep_table(args.lockstep_s)
+    lockstep_table(args.lockstep_s, args.rounds)
     for kind in args.transports.split(","):
-        scheduling_table(kind, args.scheduling_s)
+        scheduling_table(kind, args.scheduling_s, args.rounds, held=True)
+        scheduling_table(kind, args.scheduling_s, args.rounds, held=False)
         realtime_table(kind, args.realtime_s, 0.001, held=True)
         for dt_s in (0.001, 0.002):
             realtime_table(kind, args.realtime_s, dt_s)

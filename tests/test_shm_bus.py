@@ -1,6 +1,6 @@
 """The shared-memory bus (`can.Bus(interface="shm")`): frames between processes, every field,
 a node hears neither itself nor the past, a lapped receiver is told what it lost, and the
-channel's file goes with its last node, or with its launcher's cleanup after a kill."""
+channel's file goes with its last node, or with a launcher's cleanup after a kill."""
 
 import multiprocessing as mp
 import os
@@ -12,6 +12,7 @@ from typing import Any
 import can
 import pytest
 
+from controller.walk_run import WalkConfig
 from hil.bus.shm import (
     RING_FRAMES,
     SLOTS,
@@ -20,6 +21,8 @@ from hil.bus.shm import (
     remove_if_unused,
     segment_path,
 )
+from hil.config.experiment import Experiment
+from hil.runtime.launch import HilSession
 
 SPAWN = mp.get_context("spawn")
 
@@ -208,3 +211,15 @@ def test_open_channels_are_detected(channel: str) -> None:
         assert {"interface": "shm", "channel": channel} in found
     finally:
         bus.shutdown()
+
+
+def test_a_run_over_shm_removes_abandoned_files_and_leaves_none(channel: str) -> None:
+    """`hil run --bus shm` after a run killed with its launcher: the old run's file goes, and
+    the new run's own files go with it."""
+    _killed_holder(channel)
+    experiment = Experiment(bus={"kind": "shm"}, walk=WalkConfig(duration_s=0.5))
+    session = HilSession(experiment)
+    result = session.run()
+    assert result.ok, result.errors
+    assert not segment_path(channel).exists()
+    assert not [c for c in session.bus.channels.values() if segment_path(c).exists()]
