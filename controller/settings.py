@@ -115,6 +115,10 @@ class TscSettings(QpSettings):
     """K_P2 (1/s²): ω² with ω = 10 rad/s on COM height and pitch, 20 rad/s on the swing foot."""
     kd2: Gains = (20.0, 20.0, 40.0, 40.0)
     """K_D2 (1/s): 2ω, critically damped."""
+    output_weights: Gains = 1.0
+    """W, one weight per output row: τ* = argmin ‖W^½ (A τ + L_f − Ẏᵈᵉˢ)‖². Where the torque
+    bounds leave no τ that meets every row, the heavier rows are met first (the walker: the
+    swing foot's height at 3 lifts the foot after a hard push, `docs/controllers.md`)."""
 
 
 def gain_rows(gains: Gains, rows: int, name: str) -> tuple[float, ...]:
@@ -144,3 +148,4 @@ class ControllerSettings(_Settings):
         gain_rows(self.tsc.kp1, 0, "tsc.kp1")
         gain_rows(self.tsc.kp2, rows, "tsc.kp2")
         gain_rows(self.tsc.kd2, rows, "tsc.kd2")
+        gain_rows(self.tsc.output_weights, rows, "tsc.output_weights")

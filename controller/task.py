@@ -193,10 +193,18 @@ class OutputQpController:
         raise NotImplementedError
 
     def _add_output_cost(
-        self, problem: QpProblem, name: str, task: TaskTerms, residual: FloatArray
+        self,
+        problem: QpProblem,
+        name: str,
+        task: TaskTerms,
+        residual: FloatArray,
+        row_scale: FloatArray | None = None,
     ) -> None:
-        """‖A τ + r‖² (up to a constant): H = 2 AᵀA (+ regularization), g = 2 Aᵀ r."""
+        """‖S (A τ + r)‖² (up to a constant): H = 2 (SA)ᵀ SA (+ regularization), g = 2 (SA)ᵀ S r;
+        `row_scale` is S's diagonal (None: S = I)."""
         a = task.decoupling
+        if row_scale is not None:
+            a, residual = row_scale[:, None] * a, row_scale * residual
         problem.add_cost(
             name, "tau", 2.0 * (a.T @ a) + self._regularization, 2.0 * (a.T @ residual)
         )

@@ -2,7 +2,8 @@
 
 Ẏ = 𝒜 τ + ℬ  (here: the output-error derivatives A τ + L_f)
 desired:  Ẏ1ᵈᵉˢ = −K_P1 Y1,   Ÿ2ᵈᵉˢ = −K_P2 Y2 − K_D2 Ẏ2
-τ* = argmin ‖A τ + L_f − Ẏᵈᵉˢ‖²   s.t.  A_GRF τ ≤ b_GRF,  τ_lb(q̇) ≤ τ ≤ τ_ub(q̇)
+τ* = argmin ‖W^½ (A τ + L_f − Ẏᵈᵉˢ)‖²   s.t.  A_GRF τ ≤ b_GRF,  τ_lb(q̇) ≤ τ ≤ τ_ub(q̇)
+(W = I unless `output_weights` says otherwise)
 """
 
 from collections.abc import Sequence
@@ -51,6 +52,7 @@ class TscQp(OutputQpController):
             self.kp1 = _gains(settings.kp1, self.n_rd1, "kp1")
             self.kp2 = _gains(settings.kp2, self.n_rd2, "kp2")
             self.kd2 = _gains(settings.kd2, self.n_rd2, "kd2")
+            weights = _gains(settings.output_weights, self.n_rd1 + self.n_rd2, "output_weights")
         except ValueError as exc:
             raise ConfigError(str(exc)) from None
         self.problem = QpProblem.empty({"tau": robot.nu}, {"grf": self.grf_row_count})
@@ -59,6 +61,8 @@ class TscQp(OutputQpController):
         self._gain[:n1, :n1] = np.diag(self.kp1)
         self._gain[n1:, n1 : n1 + n2] = np.diag(self.kp2)
         self._gain[n1:, n1 + n2 :] = np.diag(self.kd2)
+        self._row_scale = None if np.all(weights == 1.0) else np.sqrt(weights)
+        """W^½ on A's rows and the residual's; None: W = I (the cost as it was, bit for bit)."""
 
     def desired_error_rates(self, eta: np.ndarray) -> np.ndarray:
         """[Ẏ1ᵈᵉˢ; Ÿ2ᵈᵉˢ] = −K η with K = [[K_P1, 0, 0], [0, K_P2, K_D2]] (diagonal blocks)."""
@@ -66,7 +70,7 @@ class TscQp(OutputQpController):
         return result
 
     def _add_objective(self, problem: QpProblem, task: TaskTerms) -> float:
-        """‖A τ + L_f − Ẏᵈᵉˢ‖²; no CLF, so V is NaN."""
+        """‖W^½ (A τ + L_f − Ẏᵈᵉˢ)‖²; no CLF, so V is NaN."""
         residual = task.drift - self.desired_error_rates(task.eta)
-        self._add_output_cost(problem, "task_tracking", task, residual)
+        self._add_output_cost(problem, "task_tracking", task, residual, self._row_scale)
         return float("nan")
