@@ -45,8 +45,9 @@ MAGIC = 0x4843414E  # "HCAN"
 VERSION = 1
 SLOTS = 8
 """Nodes on one channel at once (the rig, the controller, listeners)."""
-RING_FRAMES = 2048
-"""Frames a receiver may fall behind one sender: two seconds of a 1 kHz tick's replies."""
+RING_FRAMES = 8192
+"""Frames a receiver may fall behind one sender: 1.6 s of the rig's five frames a tick on its
+sensor bus at 1 kHz (the file is sparse: only the rings written take memory, ~0.7 MB each)."""
 HEADER = struct.Struct("<IIII")
 SLOT_HEADER = struct.Struct("<IIQ")
 FRAME = struct.Struct("<QdIBBBx64s")

@@ -125,7 +125,8 @@ def controller(
         )
     if experiment.bus.kind == "udp_multicast" and experiment.bus.udp_port is None:
         raise ConfigError("udp_multicast alone needs the rig's port: --udp-port or --rig-file")
-    unnamed = set(experiment.load_wiring().buses) - set(experiment.bus.channels)
+    wiring = experiment.load_wiring()
+    unnamed = set(wiring.buses) - set(experiment.bus.channels)
     if experiment.bus.kind == "shm" and unnamed:
         raise ConfigError(
             f"shm alone needs the rig's channels ({', '.join(sorted(unnamed))} not given): "
@@ -133,7 +134,6 @@ def controller(
         )
     if experiment.telemetry.enabled:
         experiment = experiment.model_copy(update={"telemetry": experiment.telemetry.resolved()})
-    wiring = experiment.load_wiring()
     run_id = f"hil-{uuid.uuid4().hex[:8]}"
     bus_config = experiment.bus.resolved(wiring.buses, run_id)
     status(f"run: {run_id}, bus: {bus_config.kind}, mode: {experiment.mode}")
