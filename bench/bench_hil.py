@@ -6,7 +6,8 @@ misses, tick jitter, command → torque latency and the controller tick's time b
 tables that compare run their rows in turns, `--rounds` times: this VM's speed drifts by tens
 of percent within minutes, and a row's spread over the rounds shows by how much.
 
-The machine's own floor comes first: two processes pacing an empty 1 kHz loop, side by side.
+The machine's own floor comes first: two processes pacing an empty 1 kHz loop, side by side;
+then the shm bus's own cost, a frame to another process and back.
 
 Run: ./dev.sh bench   (or .venv/bin/python -m bench.bench_hil [--realtime-s 30]
 [--scheduling-s 30] [--lockstep-s 10] [--rounds 2] [--transports udp_multicast,shm])
@@ -14,6 +15,7 @@ Run: ./dev.sh bench   (or .venv/bin/python -m bench.bench_hil [--realtime-s 30]
 
 import argparse
 import multiprocessing as mp
+import os
 import time
 from typing import Any
 
@@ -238,6 +240,54 @@ def machine_floor(duration_s: float) -> None:
         )
 
 
+def _echo_frames(channel: str, count: int, ready: Any) -> None:
+    """The far end of `shm_round_trip`: answer each frame at once."""
+    import can
+
+    bus = can.Bus(interface="shm", channel=channel)
+    ready.set()
+    try:
+        for _ in range(count):
+            message = bus.recv(10.0)
+            assert message is not None
+            bus.send(message)
+    finally:
+        bus.shutdown()
+
+
+def shm_round_trip(count: int = 20_000) -> None:
+    """A frame to another process over the shm bus and back (both ends spinning), and one send
+    alone: the transport's own cost, beside udp_multicast's ~27 µs a send."""
+    import can
+
+    channel = f"bench-{os.getpid()}"
+    context = mp.get_context("spawn")
+    ready = context.Event()
+    peer = context.Process(target=_echo_frames, args=(channel, count, ready))
+    peer.start()
+    bus = can.Bus(interface="shm", channel=channel)
+    try:
+        ready.wait(30.0)
+        message = can.Message(arbitration_id=0x101, data=bytes(8), is_extended_id=False)
+        trips, sends = np.empty(count), np.empty(count)
+        for i in range(count):
+            started = time.perf_counter()
+            bus.send(message)
+            sent = time.perf_counter()
+            assert bus.recv(10.0) is not None
+            trips[i], sends[i] = time.perf_counter() - started, sent - started
+        peer.join(10.0)
+    finally:
+        bus.shutdown()
+        if peer.is_alive():
+            peer.kill()
+    print(f"\nshm bus, {count} frames to another process and back (python-can's Bus API)")
+    print(f"{'µs':<24}{'p50':>8}{'p99':>8}")
+    for name, values in (("round trip", trips), ("send", sends)):
+        a = values * 1e6
+        print(f"{name:<24}{np.median(a):>8.1f}{np.percentile(a, 99):>8.1f}")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--lockstep-s", type=float, default=10.0)
@@ -252,6 +302,7 @@ def main() -> None:
     args = parser.parse_args()
     print(machine_line() + f", {time.strftime('%Y-%m-%d %H:%M')}")
     machine_floor(args.realtime_s)
+    shm_round_trip()
     lockstep_table(args.lockstep_s, args.rounds)
     for kind in args.transports.split(","):
         scheduling_table(kind, args.scheduling_s, args.rounds, held=True)

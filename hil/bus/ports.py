@@ -6,7 +6,7 @@ one of python-can's interfaces, chosen by config, never imported by the nodes di
     udp_multicast  one IPv4 multicast group per logical bus: separate processes, no root
     socketcan      a Linux CAN interface (vcan0, or a real can0): separate processes
     shm            shared memory between the processes of one host (`hil.bus.shm`): separate
-                   processes, no root, ~1 µs a frame; lock-step's fastest
+                   processes, no root, ~1.3 µs a send; lock-step's fastest
 
 python-can's udp_multicast bus hands a node its own frames back (multicast loopback, which it
 needs so that two processes on one host hear each other). A real CAN controller does not, so

@@ -7,7 +7,8 @@ Why: in lock-step the rig's plant step and the controller's computation of the n
 can run at once (the controller needs the replies, not the step), but only in two processes,
 and python-can's udp_multicast costs ~27 µs a send and ~26 µs a receive (msgpack, a syscall,
 its own frames echoed back), more than the overlap gains. Here a send is one `pack_into` and a
-counter (~1 µs) and a round trip between two processes ~1 µs.
+counter (p50 1.2-1.3 µs through python-can's `send`) and a frame to another process and back
+p50 8.7-9.6 µs (`bench_hil`, 2026-12-24).
 
 Layout of the file `/dev/shm/hil-can-<channel>` (tmpfs; created by the first node to open it,
 removed by the last to close it, or by `remove_segment` after a crash):
