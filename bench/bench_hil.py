@@ -267,7 +267,8 @@ def shm_round_trip(count: int = 20_000) -> None:
     peer.start()
     bus = can.Bus(interface="shm", channel=channel)
     try:
-        ready.wait(30.0)
+        if not ready.wait(30.0):
+            raise RuntimeError(f"the echo process did not open shm channel {channel} in 30 s")
         message = can.Message(arbitration_id=0x101, data=bytes(8), is_extended_id=False)
         trips, sends = np.empty(count), np.empty(count)
         for i in range(count):

@@ -110,9 +110,8 @@ def test_killing_the_controller_mid_walk_lockstep(kind: str) -> None:
     assert result.rig is not None and result.rig.error is not None
     assert "controller is gone" in result.rig.error.message
     assert not result.ok
-    assert not [
-        c for c in session.bus.channels.values() if kind == "shm" and segment_path(c).exists()
-    ]
+    if kind == "shm":
+        assert not [c for c in session.bus.channels.values() if segment_path(c).exists()]
 
 
 def test_killing_the_controller_real_time() -> None:

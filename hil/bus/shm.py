@@ -11,7 +11,7 @@ counter (p50 1.2-1.3 µs through python-can's `send`) and a frame to another pro
 p50 8.7-9.6 µs (`bench_hil`, 2026-12-24).
 
 Layout of the file `/dev/shm/hil-can-<channel>` (tmpfs; created by the first node to open it,
-removed by the last to close it, or by `remove_segment` after a crash):
+removed by the last to close it, or by `remove_if_unused` / `remove_abandoned` after a crash):
 
     header   magic u32, version u32, slots u32, ring_frames u32
     slot i   owner pid u32, pad u32, written u64, then ring_frames × FRAME
@@ -53,7 +53,11 @@ HEADER = struct.Struct("<IIII")
 SLOT_HEADER = struct.Struct("<IIQ")
 FRAME = struct.Struct("<QdIBBBx64s")
 """sequence, timestamp s, arbitration id, flags, dlc, data length, data."""
+WRITTEN = struct.Struct("<Q")
+"""A slot's `written` count, at `WRITTEN_AT` in its header."""
+WRITTEN_AT = 8
 SLOT_BYTES = SLOT_HEADER.size + RING_FRAMES * FRAME.size
+SLOT_OFFSETS = tuple(HEADER.size + i * SLOT_BYTES for i in range(SLOTS))
 SEGMENT_BYTES = HEADER.size + SLOTS * SLOT_BYTES
 EXTENDED, REMOTE, ERROR, FD, BRS, ESI = (1 << i for i in range(6))
 CHANNEL_NAME = re.compile(r"[A-Za-z0-9._-]{1,200}")
@@ -94,17 +98,24 @@ def remove_if_unused(channel: str) -> bool:
 def remove_abandoned() -> list[str]:
     """Remove every channel's file that no live process holds (runs killed with their
     launcher); the channels removed."""
-    channels = [path.name[len(SEGMENT_PREFIX) :] for path in SEGMENT_DIR.glob(f"{SEGMENT_PREFIX}*")]
+    return [c for c in _channels() if CHANNEL_NAME.fullmatch(c) and remove_if_unused(c)]
+
+
+def _channels() -> list[str]:
+    """The channels whose files are on this host now."""
     return [
-        channel
-        for channel in channels
-        if CHANNEL_NAME.fullmatch(channel) and remove_if_unused(channel)
+        path.name[len(SEGMENT_PREFIX) :] for path in sorted(SEGMENT_DIR.glob(f"{SEGMENT_PREFIX}*"))
     ]
+
+
+def _frame_offset(slot_offset: int, sequence: int) -> int:
+    """Where frame `sequence` of the slot at `slot_offset` sits in its ring."""
+    return slot_offset + SLOT_HEADER.size + (sequence % RING_FRAMES) * FRAME.size
 
 
 def _owners(segment: mmap.mmap) -> list[int]:
     """The live processes holding slots."""
-    pids = (SLOT_HEADER.unpack_from(segment, HEADER.size + i * SLOT_BYTES)[0] for i in range(SLOTS))
+    pids = (SLOT_HEADER.unpack_from(segment, offset)[0] for offset in SLOT_OFFSETS)
     return [pid for pid in pids if pid and _alive(pid)]
 
 
@@ -158,10 +169,9 @@ class SharedMemoryBus(can.BusABC):
         self._channel = channel
         self._path = path
         self._fd, self._map, self._slot = self._attach()
-        self._base = [HEADER.size + i * SLOT_BYTES for i in range(SLOTS)]
-        self._mine = self._base[self._slot]
-        self._written = self._count(self._slot)
-        self._read = [self._count(i) for i in range(SLOTS)]
+        self._mine = SLOT_OFFSETS[self._slot]
+        self._read = [self._count(offset) for offset in SLOT_OFFSETS]
+        self._written = self._read[self._slot]
         self._closed = False
         super().__init__(channel=channel, **kwargs)
 
@@ -204,16 +214,16 @@ class SharedMemoryBus(can.BusABC):
                 f"shm: {self._path} has another layout (magic {magic:#x}, version {version}): "
                 "a different version of this package uses the channel"
             )
-        for i in range(SLOTS):
-            offset = HEADER.size + i * SLOT_BYTES
+        for i, offset in enumerate(SLOT_OFFSETS):
             pid, _, written = SLOT_HEADER.unpack_from(segment, offset)
             if pid == 0 or not _alive(pid):
                 SLOT_HEADER.pack_into(segment, offset, os.getpid(), 0, written)
                 return i
         raise can.CanInitializationError(f"shm: all {SLOTS} slots of {self._path} are in use")
 
-    def _count(self, slot: int) -> int:
-        return int(SLOT_HEADER.unpack_from(self._map, HEADER.size + slot * SLOT_BYTES)[2])
+    def _count(self, offset: int) -> int:
+        """The `written` count of the slot at `offset`."""
+        return int(WRITTEN.unpack_from(self._map, offset + WRITTEN_AT)[0])
 
     # --- python-can -----------------------------------------------------------------------
     def send(self, msg: can.Message, timeout: float | None = None) -> None:
@@ -229,31 +239,33 @@ class SharedMemoryBus(can.BusABC):
             | (ESI if msg.error_state_indicator else 0)
         )
         sequence = self._written
-        offset = self._mine + SLOT_HEADER.size + (sequence % RING_FRAMES) * FRAME.size
+        offset = _frame_offset(self._mine, sequence)
         data = bytes(msg.data)
         FRAME.pack_into(
             self._map, offset, sequence, time.time(), msg.arbitration_id, flags, msg.dlc,
             len(data), data,
         )  # fmt: skip
         self._written = sequence + 1
-        struct.pack_into("<Q", self._map, self._mine + 8, self._written)
+        WRITTEN.pack_into(self._map, self._mine + WRITTEN_AT, self._written)
 
     def _recv_internal(self, timeout: float | None) -> tuple[can.Message | None, bool]:
+        message = self.take()
+        if message is not None or timeout == 0:  # a poll: no wait set up (a lock-step hot path)
+            return message, False
         wait = PollWait(timeout)
-        while True:
+        while message is None and wait.pause():
             message = self.take()
-            if message is not None or timeout == 0 or not wait.pause():
-                return message, False
+        return message, False
 
     def take(self) -> can.Message | None:
         """The next frame waiting from another node, or None."""
         if self._closed:
             raise can.CanOperationError("shm: the bus is shut down")
-        for i, base in enumerate(self._base):
+        for i, base in enumerate(SLOT_OFFSETS):
             if i == self._slot:
                 continue
             expected = self._read[i]
-            written = struct.unpack_from("<Q", self._map, base + 8)[0]
+            written = self._count(base)
             if written == expected:
                 continue
             if written - expected > RING_FRAMES:
@@ -262,7 +274,7 @@ class SharedMemoryBus(can.BusABC):
                     f"shm {self._channel}: {written - expected - RING_FRAMES} frames lost, "
                     f"a sender lapped this receiver's ring of {RING_FRAMES}"
                 )
-            offset = base + SLOT_HEADER.size + (expected % RING_FRAMES) * FRAME.size
+            offset = _frame_offset(base, expected)
             sequence, stamp, arbitration_id, flags, dlc, length, data = FRAME.unpack_from(
                 self._map, offset
             )
@@ -304,10 +316,7 @@ class SharedMemoryBus(can.BusABC):
     @staticmethod
     def _detect_available_configs() -> list[AutoDetectedConfig]:
         """The channels open on this host now."""
-        return [
-            {"interface": "shm", "channel": path.name[len(SEGMENT_PREFIX) :]}
-            for path in sorted(SEGMENT_DIR.glob(f"{SEGMENT_PREFIX}*"))
-        ]
+        return [{"interface": "shm", "channel": channel} for channel in _channels()]
 
 
 class _FileLock:
