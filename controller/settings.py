@@ -115,10 +115,13 @@ class TscSettings(QpSettings):
     """K_P2 (1/s²): ω² with ω = 10 rad/s on COM height and pitch, 20 rad/s on the swing foot."""
     kd2: Gains = (20.0, 20.0, 40.0, 40.0)
     """K_D2 (1/s): 2ω, critically damped."""
-    output_weights: Gains = 1.0
-    """W, one weight per output row: τ* = argmin ‖W^½ (A τ + L_f − Ẏᵈᵉˢ)‖². Where the torque
-    bounds leave no τ that meets every row, the heavier rows are met first (the walker: the
-    swing foot's height at 3 lifts the foot after a hard push, `docs/controllers.md`)."""
+    output_weights: Gains = (1.0, 1.0, 1.0, 2.0)
+    """W, one weight per output row (one number: the same for all): τ* = argmin
+    ‖W^½ (A τ + L_f − Ẏᵈᵉˢ)‖². Where the torque bounds leave no τ that meets every row, the
+    heavier rows are met first. The swing foot's height at 2: after 100 N × 0.3 s forward at
+    mid-step three joints sit at their bound, and with W = I the foot scraped the ground and the
+    walker fell; weighted, the foot lifts and it recovers. 3 recovers too but slows 1.2 m/s on
+    120 N·m to 11% short (`docs/controllers.md`)."""
 
 
 def gain_rows(gains: Gains, rows: int, name: str) -> tuple[float, ...]:

@@ -299,7 +299,9 @@ def test_the_heading_task_turns_the_qp_toward_its_heading() -> None:
     desired["heading"] = constant([0.0])
     yaw_accel = []
     for weight in (0.0, 1.0, 100.0):
-        settings = TscSettings(contact_axes="xyz", kp2=100.0, kd2=20.0, heading_weight=weight)
+        settings = TscSettings(
+            contact_axes="xyz", kp2=100.0, kd2=20.0, output_weights=1.0, heading_weight=weight
+        )
         qp = TscQp(robot, [], outputs, WIRING.joint_envelope(), settings, heading=heading)
         result = qp.compute(terms, desired, [feet["left"]])
         assert result.diagnostics.success

@@ -419,7 +419,7 @@ def test_torque_rate_cost_has_the_analytic_minimizer() -> None:
         [],
         outputs,
         RABBIT_ENVELOPE,
-        TscSettings(kp2=100.0, kd2=20.0, torque_rate_weight=weight),
+        TscSettings(kp2=100.0, kd2=20.0, torque_rate_weight=weight, output_weights=1.0),
     )
     previous = np.array([5.0, -3.0, 2.0, 1.0])
     tsc.fallback.last_good = previous.copy()
@@ -444,6 +444,7 @@ def test_settings_defaults_are_the_old_walking_defaults() -> None:
     assert settings.tsc.kp2 == (100.0, 100.0, 400.0, 400.0)
     assert settings.tsc.kd2 == (20.0, 20.0, 40.0, 40.0)
     assert settings.tsc.torque_rate_weight == 0.0
+    assert settings.tsc.output_weights == (1.0, 1.0, 1.0, 2.0)  # changed since: W = I before 12-25
     clf = settings.clf
     assert (clf.epsilon, clf.torque_rate_weight, clf.relaxation_penalty) == (0.1, 0.03, 1e6)
     assert clf.relaxed and clf.clf_method == "ctle"

@@ -131,7 +131,7 @@ def test_every_shipped_sweep_validates_all_its_cells() -> None:
         "bolt_walk.yaml": 12,
         "fast_walk.yaml": 12,
         "impulse_map.yaml": 48,
-        "impulse_map_weights.yaml": 48,
+        "impulse_map_weights.yaml": 72,
         "peak_torque.yaml": 24,
         "push_map.yaml": 64,
         "push_peak.yaml": 12,

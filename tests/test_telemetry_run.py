@@ -271,6 +271,8 @@ class FoxgloveClient:
         self.schemas: dict[str, str] = {}
         """Every advertised topic's schema name."""
         self.first: dict[str, bytes] = {}
+        self.error: BaseException | None = None
+        """What ended the receiving thread early, if anything (a failed test names it)."""
         deadline = time.monotonic() + timeout_s
         while True:  # the server starts just after the subscription ("subscribed to")
             try:
@@ -288,6 +290,20 @@ class FoxgloveClient:
         self.thread.start()
 
     def _receive(self) -> None:
+        try:
+            self._subscribe_and_keep_firsts()
+        except Exception as error:  # kept for the test's message: a thread's error is lost
+            self.error = error
+
+    def missing(self) -> str:
+        """'' when every topic's first message came; else what did and did not, and why."""
+        absent = sorted(set(self.topics) - set(self.first))
+        if not absent:
+            return ""
+        advertised = sorted(t for t in self.schemas if t in self.topics)
+        return f"no message on {absent}; advertised {advertised}; receiver error {self.error!r}"
+
+    def _subscribe_and_keep_firsts(self) -> None:
         subscribed: dict[int, str] = {}
         deadline = time.monotonic() + self.timeout_s
         with self._socket as socket_:
@@ -346,6 +362,7 @@ def test_echo_stats_and_live_view_follow_a_run() -> None:
     stats_rows = {line.split()[0]: line.split() for line in out["stats"].splitlines()[1:]}
     assert int(stats_rows["hil/rabbit/joints/command"][1]) > 1000
     assert "forwarded" in out["live"] and " on 10 channels" in out["live"]  # events: 2 keys
+    assert not client.missing(), client.missing()
     assert client.schemas[f"{truth}FrameTransforms"] == "foxglove.FrameTransforms"
     assert client.schemas["hil/rabbit/ground_truth/configuration"] == "ground_truth/configuration"
     transforms = parsed(fm.FrameTransforms, client.first[f"{truth}FrameTransforms"])

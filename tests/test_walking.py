@@ -206,25 +206,25 @@ def test_recovers_a_60_n_push_at_mid_step(controller: str, force_n: float) -> No
 
 
 @pytest.mark.parametrize("force_n", [100.0, -100.0])
-def test_the_tsc_qp_with_the_swing_height_weighted_recovers_30_n_s_at_mid_step(
+def test_the_tsc_qp_recovers_30_n_s_at_mid_step_with_the_swing_height_weighted(
     force_n: float,
 ) -> None:
-    """100 N × 0.3 s on the torso from mid-step, walking 0.5 m/s: with the swing foot's
-    height weighted 3 (`tsc.output_weights`) the TSC-QP recovers it either way and walks on
-    forward; with W = I the forward push fells it (the torque bound leaves the swing foot
-    scraping the ground, `docs/controllers.md`)."""
+    """100 N × 0.3 s on the torso from mid-step, walking 0.5 m/s: with its default output
+    weights (the swing foot's height at 2, `tsc.output_weights`) the TSC-QP recovers it either
+    way and walks on forward; with W = I the forward push fells it (the torque bound leaves the
+    swing foot scraping the ground, `docs/controllers.md`)."""
     push = Push(time_s=3.0, phase=0.5, force_n=force_n, duration_s=0.3)
 
-    def walk(weights: tuple[float, ...]) -> WalkLog:
-        qp = ControllerSettings(tsc={"output_weights": weights})  # type: ignore[arg-type]
+    def walk(qp: ControllerSettings) -> WalkLog:
         config = WalkConfig(controller="tsc", speed_m_s=0.5, duration_s=8.0, pushes=[push], qp=qp)
         return run_direct(WIRING.description, WIRING, config)
 
-    log = walk((1.0, 1.0, 1.0, 3.0))
+    log = walk(ControllerSettings())
     assert log.fall_reason is None, f"fell at {log.fall_time_s} s: {log.fall_reason}"
     last = log.time_s > log.time_s[-1] - 2.0
     speed = np.diff(log.com_x_m[last][[0, -1]])[0] / np.ptp(log.time_s[last])
     print(f"speed over the last 2 s: {speed:.3f} m/s")
     assert 0.2 < speed < 1.0
     if force_n > 0:
-        assert walk((1.0, 1.0, 1.0, 1.0)).fall_reason is not None
+        unweighted = ControllerSettings(tsc={"output_weights": 1.0})  # type: ignore[arg-type]
+        assert walk(unweighted).fall_reason is not None

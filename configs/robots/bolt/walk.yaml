@@ -60,3 +60,4 @@ qp:
     # rows: COM height, torso roll, torso pitch, swing foot x, y, z
     kp2: [100, 100, 100, 400, 400, 400]
     kd2: [20, 20, 20, 40, 40, 40]
+    output_weights: 1.0          # W = I: the walker's swing-height weight is not tried on Bolt
