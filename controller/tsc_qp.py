@@ -61,8 +61,8 @@ class TscQp(OutputQpController):
         self._gain[:n1, :n1] = np.diag(self.kp1)
         self._gain[n1:, n1 : n1 + n2] = np.diag(self.kp2)
         self._gain[n1:, n1 + n2 :] = np.diag(self.kd2)
-        self._row_scale = None if np.all(weights == 1.0) else np.sqrt(weights)
-        """W^½ on A's rows and the residual's; None: W = I (the cost as it was, bit for bit)."""
+        self._row_scale = np.sqrt(weights)
+        """W^½ on A's rows and the residual's (W = I leaves the cost bit for bit: x · 1.0 = x)."""
 
     def desired_error_rates(self, eta: np.ndarray) -> np.ndarray:
         """[Ẏ1ᵈᵉˢ; Ÿ2ᵈᵉˢ] = −K η with K = [[K_P1, 0, 0], [0, K_P2, K_D2]] (diagonal blocks)."""
