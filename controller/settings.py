@@ -104,6 +104,16 @@ class ClfSettings(QpSettings):
     torque_rate_weight: float = Field(0.03, ge=0)
     """w in w ‖τ − τ_prev‖²: without it the relaxed CLF chattered ±90 N·m tick to tick in
     transients and limped (alternating 0.34 / 0.04 m steps); 0.03 removed both at 0.5 m/s."""
+    reference_kp2: Gains = (36.0, 0.0, 324.0, 324.0)
+    """K_P (1/s²) of the output cost's reference, ‖A τ + L_f − μ_ref‖², μ_ref = −K_P Y2 − K_D Ẏ2
+    (not in the source, whose cost is ‖μ‖²: all gains 0). The walker's: ω = 6 rad/s on the COM
+    height, none on the pitch, 18 on the swing foot. The minimum-norm cost drives an output only
+    as hard as the CLF row demands of V: after 100 N × 0.3 s forward at mid-step the swing foot
+    landed 0.33 m out against a target of 0.62 m and the walker fell; with this reference it
+    recovers that push both ways over the HIL path (`docs/controllers.md`, "The CLF-QP's output
+    reference")."""
+    reference_kd2: Gains = (12.0, 0.0, 36.0, 36.0)
+    """K_D (1/s) of that reference: 2ω, critically damped."""
 
 
 class TscSettings(QpSettings):
@@ -152,3 +162,5 @@ class ControllerSettings(_Settings):
         gain_rows(self.tsc.kp2, rows, "tsc.kp2")
         gain_rows(self.tsc.kd2, rows, "tsc.kd2")
         gain_rows(self.tsc.output_weights, rows, "tsc.output_weights")
+        gain_rows(self.clf.reference_kp2, rows, "clf.reference_kp2")
+        gain_rows(self.clf.reference_kd2, rows, "clf.reference_kd2")

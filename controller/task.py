@@ -21,12 +21,32 @@ from controller.outputs import Output, stack
 from controller.qp import QpBackend, QpError, QpProblem, QpResult, make_backend
 from controller.qp.problem import INFINITY
 from controller.robot_model import ModelTerms, RobotModel
-from controller.settings import QpSettings
+from controller.settings import Gains, QpSettings, gain_rows
 from controller.trajectories import Desired
 from motor_models.envelope import TorqueEnvelope
 from motor_models.errors import ConfigError
 
 FloatArray = NDArray[np.float64]
+
+
+def gain_vector(gains: Gains, rows: int, name: str) -> FloatArray:
+    """`gains` as one value per output row (a scalar repeated); ConfigError naming `name` for a
+    vector of another length."""
+    try:
+        return np.array(gain_rows(gains, rows, name), dtype=np.float64)
+    except ValueError as exc:
+        raise ConfigError(str(exc)) from None
+
+
+def output_feedback_gain(kp1: FloatArray, kp2: FloatArray, kd2: FloatArray) -> FloatArray:
+    """K = [[K_P1, 0, 0], [0, K_P2, K_D2]] (diagonal blocks) of the output PD law
+    [Ẏ1; Ÿ2] = −K η on η = [Y1; Y2; Ẏ2]."""
+    n1, n2 = len(kp1), len(kp2)
+    gain = np.zeros((n1 + n2, n1 + 2 * n2))
+    gain[:n1, :n1] = np.diag(kp1)
+    gain[n1:, n1 : n1 + n2] = np.diag(kp2)
+    gain[n1:, n1 + n2 :] = np.diag(kd2)
+    return gain
 
 
 @dataclass(frozen=True, slots=True)

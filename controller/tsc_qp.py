@@ -13,14 +13,9 @@ import numpy as np
 from controller.outputs import Output
 from controller.qp import QpBackend, QpProblem
 from controller.robot_model import RobotModel
-from controller.settings import Gains, TscSettings, gain_rows
-from controller.task import FloatArray, OutputQpController, TaskTerms
+from controller.settings import TscSettings
+from controller.task import OutputQpController, TaskTerms, gain_vector, output_feedback_gain
 from motor_models.envelope import TorqueEnvelope
-from motor_models.errors import ConfigError
-
-
-def _gains(gains: Gains, rows: int, name: str) -> FloatArray:
-    return np.array(gain_rows(gains, rows, name), dtype=np.float64)
 
 
 class TscQp(OutputQpController):
@@ -48,19 +43,12 @@ class TscQp(OutputQpController):
             command_latency_s,
             heading,
         )
-        try:
-            self.kp1 = _gains(settings.kp1, self.n_rd1, "kp1")
-            self.kp2 = _gains(settings.kp2, self.n_rd2, "kp2")
-            self.kd2 = _gains(settings.kd2, self.n_rd2, "kd2")
-            weights = _gains(settings.output_weights, self.n_rd1 + self.n_rd2, "output_weights")
-        except ValueError as exc:
-            raise ConfigError(str(exc)) from None
+        self.kp1 = gain_vector(settings.kp1, self.n_rd1, "kp1")
+        self.kp2 = gain_vector(settings.kp2, self.n_rd2, "kp2")
+        self.kd2 = gain_vector(settings.kd2, self.n_rd2, "kd2")
+        weights = gain_vector(settings.output_weights, self.n_rd1 + self.n_rd2, "output_weights")
         self.problem = QpProblem.empty({"tau": robot.nu}, {"grf": self.grf_row_count})
-        n1, n2 = self.n_rd1, self.n_rd2
-        self._gain = np.zeros((n1 + n2, n1 + 2 * n2))
-        self._gain[:n1, :n1] = np.diag(self.kp1)
-        self._gain[n1:, n1 : n1 + n2] = np.diag(self.kp2)
-        self._gain[n1:, n1 + n2 :] = np.diag(self.kd2)
+        self._gain = output_feedback_gain(self.kp1, self.kp2, self.kd2)
         self._row_scale = np.sqrt(weights)
         """W^½ on A's rows and the residual's (W = I leaves the cost bit for bit: x · 1.0 = x)."""
 

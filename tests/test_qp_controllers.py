@@ -293,6 +293,29 @@ def _simulate_hung(controller, desired, q0, v0, seconds, dt=1e-3):  # type: igno
     return history
 
 
+def test_clf_qp_with_the_clf_rate_as_its_reference_is_the_feedback_linearizing_torque() -> None:
+    """μ_ref = −Y2/ε² − 2Ẏ2/ε, the law the CLF's rate is built on (`ResClf`), meets the CLF row by
+    itself, so the row is inactive and the QP returns the reference's torque; the source's
+    minimum-norm cost (all gains 0) returns another, which the CLF row bends."""
+    robot, outputs = hung()
+    eps = 0.1
+    base = {"epsilon": eps, "relaxation_penalty": 1e8, "torque_rate_weight": 0.0}
+    referenced = ClfSettings(**base, reference_kp2=1.0 / eps**2, reference_kd2=2.0 / eps)
+    q, v = np.array([0.2, -0.3, -0.1, 0.4]), np.array([0.1, 0.0, -0.2, 0.3])
+    desired = {"joints": constant([0.25, -0.35, -0.05, 0.45])}
+    terms = robot.compute(q, v)
+    result = ClfQp(robot, [], outputs, RABBIT_ENVELOPE, referenced).compute(terms, desired, [])
+    task = result.task
+    mu_ref = -(task.y2_error / eps**2 + 2.0 * task.y2_rate_error / eps)
+    exact = np.linalg.solve(task.decoupling, mu_ref - task.drift)
+    assert result.diagnostics.success and result.diagnostics.delta < 1e-9
+    assert np.all(exact < task.tau_upper_nm) and np.all(exact > task.tau_lower_nm)
+    np.testing.assert_allclose(result.torque_nm, exact, rtol=1e-6, atol=1e-6)
+    minimum_norm = ClfSettings(**base, reference_kp2=0.0, reference_kd2=0.0)
+    plain = ClfQp(robot, [], outputs, RABBIT_ENVELOPE, minimum_norm).compute(terms, desired, [])
+    assert np.abs(plain.torque_nm - exact).max() > 1.0
+
+
 def test_clf_decays_at_least_at_gamma_over_epsilon_while_feasible() -> None:
     robot, outputs = hung()
     settings = ClfSettings(epsilon=0.1, relaxation_penalty=1e8, torque_rate_weight=0.0)
@@ -448,6 +471,8 @@ def test_settings_defaults_are_the_old_walking_defaults() -> None:
     clf = settings.clf
     assert (clf.epsilon, clf.torque_rate_weight, clf.relaxation_penalty) == (0.1, 0.03, 1e6)
     assert clf.relaxed and clf.clf_method == "ctle"
+    assert clf.reference_kp2 == (36.0, 0.0, 324.0, 324.0)  # changed since: 0 before 12-25
+    assert clf.reference_kd2 == (12.0, 0.0, 36.0, 36.0)
     for block in (settings.clf, settings.tsc):
         assert block.contact_axes == "xz" and block.friction_coefficient == 0.6
         assert block.torque_regularization == 1e-8 and block.fallback_decay == 0.9
@@ -480,5 +505,11 @@ def test_a_gain_vector_of_the_wrong_length_is_refused() -> None:
     robot, outputs = hung()
     with pytest.raises(ConfigError, match="kd2 has 2 gains, the outputs have 4 rows"):
         TscQp(robot, [], outputs, RABBIT_ENVELOPE, TscSettings(kd2=(20.0, 20.0)))
+    with pytest.raises(
+        ValidationError, match=r"clf\.reference_kp2 has 3 gains, the outputs have 4"
+    ):
+        WalkConfig.model_validate({"qp": {"clf": {"reference_kp2": [1.0, 2.0, 3.0]}}})
+    with pytest.raises(ConfigError, match="reference_kd2 has 2 gains, the outputs have 4 rows"):
+        ClfQp(robot, [], outputs, RABBIT_ENVELOPE, ClfSettings(reference_kd2=(20.0, 20.0)))
     with pytest.raises(ValidationError, match="epsilom"):
         ClfSettings.model_validate({"epsilom": 0.2})

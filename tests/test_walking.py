@@ -1,4 +1,4 @@
-"""The five-link walker walks in the direct loop (simulated time)."""
+"""The five-link walker walks in the direct loop (simulated time), and a push over the HIL path."""
 
 import math
 
@@ -12,10 +12,13 @@ from controller.qp.backends import OsqpBackend, ProxqpBackend
 from controller.settings import ControllerSettings
 from controller.walk_brain import WalkBrain
 from controller.walk_run import Push, WalkConfig, WalkLog
+from hil.config.experiment import Experiment
 from hil.config.wiring import load_wiring
 from hil.rig.direct import run_direct
+from hil.rig.node import RigReport
 from hil.rig.plant import Plant
 from hil.rig.scenario import standing_pose
+from hil.runtime.launch import HilSession
 
 WIRING = load_wiring(configs.path("robots/rabbit/wiring.yaml"))
 
@@ -205,26 +208,59 @@ def test_recovers_a_60_n_push_at_mid_step(controller: str, force_n: float) -> No
     assert speed == pytest.approx(0.5, rel=0.1)
 
 
+def _pushed_30_n_s_at_mid_step(controller: str, force_n: float, qp: ControllerSettings) -> WalkLog:
+    """8 s at 0.5 m/s, 100 N × 0.3 s on the torso from the middle of the step after 3 s."""
+    push = Push(time_s=3.0, phase=0.5, force_n=force_n, duration_s=0.3)
+    config = WalkConfig(
+        controller=controller,  # type: ignore[arg-type]
+        speed_m_s=0.5,
+        duration_s=8.0,
+        pushes=[push],
+        qp=qp,
+    )
+    return run_direct(WIRING.description, WIRING, config)
+
+
+def _assert_walks_on_forward(run: WalkLog | RigReport) -> None:
+    """No fall, and forward at 0.2-1.0 m/s over the last 2 s."""
+    assert run.fall_reason is None, f"fell at {run.fall_time_s} s: {run.fall_reason}"
+    last = run.time_s > run.time_s[-1] - 2.0
+    speed = np.diff(run.com_x_m[last][[0, -1]])[0] / np.ptp(run.time_s[last])
+    print(f"speed over the last 2 s: {speed:.3f} m/s")
+    assert 0.2 < speed < 1.0
+
+
 @pytest.mark.parametrize("force_n", [100.0, -100.0])
 def test_the_tsc_qp_recovers_30_n_s_at_mid_step_with_the_swing_height_weighted(
     force_n: float,
 ) -> None:
-    """100 N × 0.3 s on the torso from mid-step, walking 0.5 m/s: with its default output
-    weights (the swing foot's height at 2, `tsc.output_weights`) the TSC-QP recovers it either
-    way and walks on forward; with W = I the forward push fells it (the torque bound leaves the
-    swing foot scraping the ground, `docs/controllers.md`)."""
-    push = Push(time_s=3.0, phase=0.5, force_n=force_n, duration_s=0.3)
-
-    def walk(qp: ControllerSettings) -> WalkLog:
-        config = WalkConfig(controller="tsc", speed_m_s=0.5, duration_s=8.0, pushes=[push], qp=qp)
-        return run_direct(WIRING.description, WIRING, config)
-
-    log = walk(ControllerSettings())
-    assert log.fall_reason is None, f"fell at {log.fall_time_s} s: {log.fall_reason}"
-    last = log.time_s > log.time_s[-1] - 2.0
-    speed = np.diff(log.com_x_m[last][[0, -1]])[0] / np.ptp(log.time_s[last])
-    print(f"speed over the last 2 s: {speed:.3f} m/s")
-    assert 0.2 < speed < 1.0
+    """With its default output weights (the swing foot's height at 2, `tsc.output_weights`) the
+    TSC-QP recovers the push either way and walks on forward; with W = I the forward push fells
+    it (the torque bound leaves the swing foot scraping the ground, `docs/controllers.md`)."""
+    _assert_walks_on_forward(_pushed_30_n_s_at_mid_step("tsc", force_n, ControllerSettings()))
     if force_n > 0:
         unweighted = ControllerSettings(tsc={"output_weights": 1.0})  # type: ignore[arg-type]
-        assert walk(unweighted).fall_reason is not None
+        assert _pushed_30_n_s_at_mid_step("tsc", force_n, unweighted).fall_reason is not None
+
+
+@pytest.mark.parametrize("force_n", [100.0, -100.0])
+def test_the_clf_qp_recovers_30_n_s_at_mid_step_over_hil_with_its_output_reference(
+    force_n: float,
+) -> None:
+    """Over the HIL path (lock-step, the virtual bus), with its default output reference
+    (`clf.reference_kp2`, `reference_kd2`: ω 6 rad/s on the COM height, 18 on the swing foot)
+    the CLF-QP recovers the push either way and walks on forward; with the source's minimum-norm
+    cost (all gains 0) it falls either way, its swing foot short of its moved target. (In the
+    direct loop, without the I/O path's delay, the forward push fells the default too:
+    `docs/controllers.md`, "The CLF-QP's output reference".)"""
+
+    def over_hil(qp: ControllerSettings) -> RigReport:
+        push = Push(time_s=3.0, phase=0.5, force_n=force_n, duration_s=0.3)
+        walk = WalkConfig(controller="clf", speed_m_s=0.5, duration_s=8.0, pushes=[push], qp=qp)
+        result = HilSession(Experiment(walk=walk, telemetry={"enabled": False})).run()  # type: ignore[arg-type]
+        assert not result.errors and result.rig is not None, result.errors
+        return result.rig
+
+    _assert_walks_on_forward(over_hil(ControllerSettings()))
+    minimum_norm = ControllerSettings(clf={"reference_kp2": 0.0, "reference_kd2": 0.0})  # type: ignore[arg-type]
+    assert over_hil(minimum_norm).fall_reason is not None

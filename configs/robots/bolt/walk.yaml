@@ -52,6 +52,8 @@ qp:
     # 1/ε = 20 rad/s, the TSC-QP's swing-foot rate: with the walker's 0.1 the CLF-QP fell over
     # HIL walking backward and sideways (docs/robots.md)
     epsilon: 0.05
+    reference_kp2: 0.0           # the source's minimum-norm cost: the walker's output
+    reference_kd2: 0.0           # reference is not tried on Bolt
   tsc:
     contact_axes: xyz
     heading_weight: 0.3
