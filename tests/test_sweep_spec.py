@@ -129,8 +129,10 @@ def test_every_shipped_sweep_validates_all_its_cells() -> None:
     assert cells == {
         "bolt_push.yaml": 32,
         "bolt_walk.yaml": 12,
+        "clf_reference.yaml": 24,
         "fast_walk.yaml": 12,
         "impulse_map.yaml": 48,
+        "impulse_map_clf_reference.yaml": 48,
         "impulse_map_weights.yaml": 72,
         "peak_torque.yaml": 24,
         "push_map.yaml": 64,
