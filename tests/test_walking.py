@@ -208,16 +208,21 @@ def test_recovers_a_60_n_push_at_mid_step(controller: str, force_n: float) -> No
     assert speed == pytest.approx(0.5, rel=0.1)
 
 
-def _pushed_30_n_s_at_mid_step(controller: str, force_n: float, qp: ControllerSettings) -> WalkLog:
+def _push_30_n_s_at_mid_step(controller: str, force_n: float, qp: ControllerSettings) -> WalkConfig:
     """8 s at 0.5 m/s, 100 N × 0.3 s on the torso from the middle of the step after 3 s."""
     push = Push(time_s=3.0, phase=0.5, force_n=force_n, duration_s=0.3)
-    config = WalkConfig(
+    return WalkConfig(
         controller=controller,  # type: ignore[arg-type]
         speed_m_s=0.5,
         duration_s=8.0,
         pushes=[push],
         qp=qp,
     )
+
+
+def _pushed_30_n_s_at_mid_step(controller: str, force_n: float, qp: ControllerSettings) -> WalkLog:
+    """That push in the direct loop."""
+    config = _push_30_n_s_at_mid_step(controller, force_n, qp)
     return run_direct(WIRING.description, WIRING, config)
 
 
@@ -255,8 +260,7 @@ def test_the_clf_qp_recovers_30_n_s_at_mid_step_over_hil_with_its_output_referen
     `docs/controllers.md`, "The CLF-QP's output reference".)"""
 
     def over_hil(qp: ControllerSettings) -> RigReport:
-        push = Push(time_s=3.0, phase=0.5, force_n=force_n, duration_s=0.3)
-        walk = WalkConfig(controller="clf", speed_m_s=0.5, duration_s=8.0, pushes=[push], qp=qp)
+        walk = _push_30_n_s_at_mid_step("clf", force_n, qp)
         result = HilSession(Experiment(walk=walk, telemetry={"enabled": False})).run()  # type: ignore[arg-type]
         assert not result.errors and result.rig is not None, result.errors
         return result.rig
